@@ -1,0 +1,35 @@
+"""Every FMU the project builds: its model identifier, slave class, role and resources."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """One FMU: `module` is the slave's module inside the `fmus` package."""
+
+    name: str
+    module: str
+    role: str
+    summary: str
+    resources: tuple[str, ...] = field(default=())
+    testing: bool = False
+
+    @property
+    def class_name(self) -> str:
+        return self.name
+
+
+CATALOG: tuple[FmuSpec, ...] = (
+    FmuSpec("TestSource", "testing.source_fmu", "test", "sine source", testing=True),
+    FmuSpec("TestGain", "testing.gain_fmu", "test", "static gain", testing=True),
+    FmuSpec("TestIntegrator", "testing.integrator_fmu", "test", "integrator", testing=True),
+)
+
+
+def spec(name: str) -> FmuSpec:
+    for item in CATALOG:
+        if item.name == name:
+            return item
+    raise KeyError(f"no FMU named {name!r}; known: {', '.join(s.name for s in CATALOG)}")

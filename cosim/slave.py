@@ -1,0 +1,138 @@
+"""Opening an FMU with FMPy, with its log messages collected.
+
+Every importer in the project (master, validator, tests) opens FMUs through `open_slave`,
+so that log messages are always captured with their status and a failed FMI call can be
+reported with the FMU's own words rather than "fmi2DoStep failed with status 2".
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
+from fmpy.model_description import ModelDescription
+
+STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+
+@dataclass
+class Slave:
+    """An instantiated FMU: FMPy's slave, its description, value references and log."""
+
+    path: Path
+    description: ModelDescription
+    fmu: FMU2Slave
+    unzip_dir: Path
+    vr: dict[str, int]
+    messages: list[tuple[str, str]] = field(default_factory=list)
+    _callbacks: Any = None
+    _owns_unzip: bool = True
+    _freed: bool = False
+
+    def last_error(self) -> str:
+        """The most recent message at warning level or worse, or ''."""
+        for status, text in reversed(self.messages):
+            if status != "ok":
+                return text
+        return ""
+
+    def variable(self, name: str) -> Any:
+        for v in self.description.modelVariables:
+            if v.name == name:
+                return v
+        raise KeyError(f"{self.path.name} has no variable {name!r}")
+
+    def set(self, values: dict[str, Any]) -> None:
+        """Set variables of any type by name (start values, parameters)."""
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, value in values.items():
+            v = self.variable(name)
+            refs, vals = groups.setdefault(v.type, ([], []))
+            refs.append(v.valueReference)
+            vals.append(value)
+        setters = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+                   "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}
+        for kind, (refs, vals) in groups.items():
+            if kind == "String":
+                vals = [str(x) for x in vals]
+            setters[kind](refs, vals)
+
+    def get(self, name: str) -> Any:
+        v = self.variable(name)
+        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                  "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[v.type]
+        return getter([v.valueReference])[0]
+
+    def free(self, terminate: bool = True) -> None:
+        """Terminate (best effort) and free the instance, then remove the unzipped copy."""
+        if self._freed:
+            return
+        self._freed = True
+        if terminate:
+            try:
+                self.fmu.terminate()
+            except Exception:  # an FMU in error may refuse: freeing is what matters
+                pass
+        try:
+            self.fmu.freeInstance()
+        finally:
+            if self._owns_unzip:
+                shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+
+def open_slave(path: str | Path, instance_name: str | None = None,
+               unzip_dir: str | Path | None = None, logging_on: bool = True) -> Slave:
+    """Extract and instantiate an FMI 2.0 co-simulation FMU; the caller sets it up."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no FMU at {path}")
+    md = read_model_description(str(path))
+    if md.coSimulation is None:
+        raise ValueError(f"{path.name} is not a co-simulation FMU")
+    owns = unzip_dir is None
+    unzip = Path(unzip_dir) if unzip_dir else Path(extract(str(path)))
+    slave = Slave(path=path, description=md, fmu=None, unzip_dir=unzip,
+                  vr={v.name: v.valueReference for v in md.modelVariables}, _owns_unzip=owns)
+
+    def logger(_env, _instance, status, _category, message):
+        slave.messages.append((STATUS_NAMES.get(status, str(status)),
+                               message.decode("utf-8", errors="replace")))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    slave._callbacks = callbacks  # keep the ctypes callbacks alive as long as the slave
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip),
+                    modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=instance_name or md.modelName)
+    try:
+        fmu.instantiate(callbacks=callbacks, loggingOn=logging_on)
+    except Exception:
+        if owns:
+            shutil.rmtree(unzip, ignore_errors=True)
+        raise
+    slave.fmu = fmu
+    return slave
+
+
+def initialize(slave: Slave, start_time: float = 0.0, stop_time: float | None = None,
+               values: dict[str, Any] | None = None) -> None:
+    """setupExperiment, enter initialisation, set `values`, exit initialisation."""
+    slave.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+    slave.fmu.enterInitializationMode()
+    if values:
+        slave.set(values)
+    slave.fmu.exitInitializationMode()

@@ -1,0 +1,431 @@
+"""The one FMI 2.0 co-simulation base that every supercav FMU derives from.
+
+A slave class declares `VARIABLES` (a table of `Var`) and implements `create_model()`
+and `step(time, dt)`; the base does the FMI plumbing that pythonfmu leaves out:
+
+- registers every variable with its causality, variability and start value;
+- writes UnitDefinitions, `unit`/`min`/`max` attributes and ModelStructure
+  (Outputs and InitialUnknowns) so that `fmpy.validation.validate_fmu` finds no problem;
+- checks inputs at every step (finite, within the declared range) and reports a bad value
+  as fmi2Discard with a message that names the variable and the value, before any state
+  changes;
+- refuses to set a fixed or constant parameter outside initialisation;
+- saves and restores the model's internal numpy state with the FMU state, in memory and
+  serialized.
+
+Values live in flat storage: every Real in one numpy array (Reals are registered first,
+so a Real's value reference is its index), everything else in a dict. Slaves read and
+write blocks of that array through `view()`, which keeps per-step work to a few numpy
+operations.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import traceback
+import uuid
+from pathlib import Path
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu import Boolean as FmiBoolean
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu import Integer as FmiInteger
+from pythonfmu import Real as FmiReal
+from pythonfmu import String as FmiString
+from pythonfmu.enums import Fmi2Status
+
+from .errors import ModelInputError, ModelValidityError
+from .variables import DIMENSIONLESS, UNITS, Var
+
+BUILD_STAMP_FILE = "supercav_build.json"
+"""Written into each FMU's resources by build_fmus.py: source hash and version."""
+
+_FMI_CLASSES = {"Real": FmiReal, "Integer": FmiInteger, "Boolean": FmiBoolean,
+                "String": FmiString}
+_TYPE_ORDER = ("Real", "Integer", "Boolean", "String")
+
+
+def encode_state(obj: Any) -> Any:
+    """Make a model state JSON-able without losing a bit (arrays as base64 bytes)."""
+    if isinstance(obj, np.ndarray):
+        arr = obj.copy(order="C")
+        return {"__ndarray__": base64.b64encode(arr.tobytes()).decode("ascii"),
+                "dtype": arr.dtype.str, "shape": list(arr.shape)}
+    if isinstance(obj, np.generic):
+        return encode_state(np.asarray(obj))
+    if isinstance(obj, dict):
+        return {str(k): encode_state(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [encode_state(v) for v in obj]
+    return obj
+
+
+def decode_state(obj: Any) -> Any:
+    """Inverse of `encode_state`."""
+    if isinstance(obj, dict):
+        if "__ndarray__" in obj:
+            raw = base64.b64decode(obj["__ndarray__"])
+            return np.frombuffer(raw, dtype=np.dtype(obj["dtype"])).reshape(obj["shape"]).copy()
+        return {k: decode_state(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [decode_state(v) for v in obj]
+    return obj
+
+
+class SupercavSlave(Fmi2Slave):
+    """Base of every supercav FMU. Subclasses set the class attributes below."""
+
+    VARIABLES: tuple[Var, ...] = ()
+    MODEL_NAME: str = ""
+    DESCRIPTION: str = ""
+    STEP_SIZE: float = 1e-3
+    """The default experiment's communication step, s."""
+
+    author = "supercav"
+    license = "MIT"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.modelName = self.MODEL_NAME or type(self).__name__
+        self.description = self.DESCRIPTION
+        self.version = self._read_build_stamp().get("version", "dev")
+        self.guid = self._stable_guid()
+        self._mode = "instantiated"
+        self._failure: str | None = None
+        self.model: Any = None
+        self._expand_table()
+        self._initial_real = self.real.copy()
+        self._initial_other = dict(self.other)
+
+    # ----------------------------------------------------------------- variable table
+    def _expand_table(self) -> None:
+        rows = sorted(self.VARIABLES, key=lambda v: _TYPE_ORDER.index(v.fmi_type))
+        self.vr: dict[str, int] = {}
+        self.var_of: dict[int, Var] = {}
+        self.blocks: dict[str, slice] = {}
+        real_starts: list[float] = []
+        self.other: dict[int, Any] = {}
+        for row in rows:
+            first = len(self.vr)
+            for name in row.names():
+                vr = len(self.vr)
+                if name in self.vr:
+                    raise ValueError(f"{self.modelName}: variable {name} declared twice")
+                self.vr[name] = vr
+                self.var_of[vr] = row
+                if row.fmi_type == "Real":
+                    real_starts.append(float(row.start))
+                else:
+                    self.other[vr] = row.start
+                self._register(row, name, vr)
+            self.blocks[row.name] = slice(first, len(self.vr))
+        self.n_real = len(real_starts)
+        self.real = np.array(real_starts, dtype=float)
+        self._input_index = np.array(
+            [vr for vr, row in self.var_of.items()
+             if row.causality == "input" and row.fmi_type == "Real"], dtype=np.intp)
+        rows_in = [self.var_of[int(vr)] for vr in self._input_index]
+        self._input_lo = np.array([-math.inf if r.min is None else r.min for r in rows_in])
+        self._input_hi = np.array([math.inf if r.max is None else r.max for r in rows_in])
+        self._frozen_vrs = {vr for vr, row in self.var_of.items()
+                            if row.causality == "parameter"
+                            and row.fmi_variability in ("fixed", "constant")}
+
+    def _register(self, row: Var, name: str, vr: int) -> None:
+        cls = _FMI_CLASSES[row.fmi_type]
+        causality = Fmi2Causality[row.causality]
+        variability = Fmi2Variability[row.fmi_variability]
+        if row.fmi_type == "Real":
+            def getter(vr: int = vr) -> float:
+                return float(self.real[vr])
+        else:
+            def getter(vr: int = vr) -> Any:
+                return self.other[vr]
+        var = cls(name, causality=causality, variability=variability,
+                  description=row.description or None, getter=getter, setter=None)
+        if row.causality in ("parameter", "input"):
+            var.start = row.start
+        self.register_variable(var, nested=False)
+        if var.value_reference != vr:  # the flat storage relies on this
+            raise AssertionError(f"{name}: value reference {var.value_reference} != {vr}")
+
+    def view(self, name: str) -> np.ndarray:
+        """A writable view of a Real row of the table (all its scalars), by row name."""
+        block = self.blocks[name]
+        if block.stop > self.n_real:
+            raise TypeError(f"{name} is not a Real variable")
+        return self.real[block]
+
+    def index(self, name: str) -> int:
+        """Value reference of one scalar, by its full name."""
+        return self.vr[name]
+
+    def value(self, name: str) -> Any:
+        """Current value of one scalar, by its full name (any type)."""
+        vr = self.vr[name]
+        return float(self.real[vr]) if vr < self.n_real else self.other[vr]
+
+    def params(self) -> dict[str, Any]:
+        """All parameters, by name."""
+        return {name: self.value(name) for name, vr in self.vr.items()
+                if self.var_of[vr].causality == "parameter"}
+
+    # ------------------------------------------------------------------ get / set
+    def get_real(self, vrs: list[int]) -> list[float]:
+        real, n = self.real, self.n_real
+        out = []
+        for vr in vrs:
+            if vr >= n:
+                raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+            out.append(float(real[vr]))
+        return out
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        n = self.n_real
+        for vr, value in zip(vrs, values, strict=True):
+            if vr < n and self._settable(vr, "Real"):
+                self.real[vr] = value
+
+    def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
+        out = []
+        for vr in vrs:
+            if vr not in self.other or type(self.other[vr]) is not kind:
+                raise TypeError(f"Variable with valueReference={vr} is not of type "
+                                f"{kind.__name__}")
+            out.append(self.other[vr])
+        return out
+
+    def _set_other(self, vrs: list[int], values: list[Any], kind: type) -> None:
+        for vr, value in zip(vrs, values, strict=True):
+            if vr in self.other and type(self.other[vr]) is kind and self._settable(
+                    vr, kind.__name__):
+                self.other[vr] = kind(value)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._get_other(vrs, int)
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._get_other(vrs, bool)
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._get_other(vrs, str)
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set_other(vrs, values, int)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._set_other(vrs, values, bool)
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._set_other(vrs, values, str)
+
+    def _settable(self, vr: int, kind: str) -> bool:
+        """Whether `vr` may be set now; a refusal is logged with status error.
+
+        Raising here would make pythonfmu report fmi2Fatal and keep the instance alive in
+        the exception's traceback, which crashes the host once the FMU's library is
+        unloaded; so a refused set leaves the value as it was and says so in the log.
+        """
+        row = self.var_of[vr]
+        if row.causality == "output":
+            problem = "is an output and cannot be set"
+        elif vr in self._frozen_vrs and self._mode not in ("instantiated", "initialization"):
+            problem = (f"is a {row.fmi_variability} parameter: it can only be set before "
+                       "initialisation ends; the value is unchanged")
+        else:
+            return True
+        self.log(f"{self.modelName}: refused to set {kind} {self._name_of(vr)}: it {problem}",
+                 Fmi2Status.error)
+        return False
+
+    def _name_of(self, vr: int) -> str:
+        return next(name for name, v in self.vr.items() if v == vr)
+
+    # ------------------------------------------------------------------ life cycle
+    def enter_initialization_mode(self) -> None:
+        self._mode = "initialization"
+
+    def exit_initialization_mode(self) -> None:
+        self._mode = "stepping"
+        try:
+            self._check_parameters()
+            self.model = self.create_model()
+            self.initialize_outputs()
+        except (ModelInputError, ModelValidityError) as err:
+            # pythonfmu turns an exception into fmi2Fatal; the failure is reported by the
+            # log now and by fmi2Discard at every do_step
+            self._fail(f"initialisation failed: {err}")
+        except Exception as err:
+            self._fail(f"initialisation failed: internal error {err!r}\n"
+                       + traceback.format_exc(limit=4))
+
+    def terminate(self) -> None:
+        self._mode = "terminated"
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._failure is not None:
+            self.log(f"{self.modelName} stopped after an earlier error: {self._failure}",
+                     Fmi2Status.error)
+            return False
+        try:
+            self._check_inputs()
+            if not (math.isfinite(step_size) and step_size > 0.0):
+                raise ModelInputError(f"communication step size must be positive and finite, "
+                                      f"got {step_size!r}")
+            self.step(current_time, step_size)
+        except ModelInputError as err:
+            self.log(f"{self.modelName} at t = {current_time:.6g} s: {err}", Fmi2Status.discard)
+            return False
+        except ModelValidityError as err:
+            self._fail(f"at t = {current_time:.6g} s: {err}")
+            return False
+        except Exception as err:  # a bug must not kill the host: report it and stop
+            self._fail(f"at t = {current_time:.6g} s: internal error {err!r}\n"
+                       + traceback.format_exc(limit=4))
+            return False
+        return True
+
+    def _fail(self, message: str) -> None:
+        self._failure = message
+        self.log(f"{self.modelName}: {message}", Fmi2Status.error)
+
+    def _check_inputs(self) -> None:
+        x = self.real[self._input_index]
+        bad = ~np.isfinite(x) | (x < self._input_lo) | (x > self._input_hi)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            vr = int(self._input_index[k])
+            row = self.var_of[vr]
+            unit = "" if row.unit == DIMENSIONLESS else f" {row.unit}"
+            raise ModelInputError(
+                f"input {self._name_of(vr)} = {float(x[k])!r}{unit} is outside its valid range "
+                f"[{self._input_lo[k]:g}, {self._input_hi[k]:g}]"
+                + (f" ({row.description})" if row.description else ""))
+
+    def _check_parameters(self) -> None:
+        for name, vr in self.vr.items():
+            row = self.var_of[vr]
+            if row.causality != "parameter" or row.fmi_type not in ("Real", "Integer"):
+                continue
+            value = self.value(name)
+            lo = -math.inf if row.min is None else row.min
+            hi = math.inf if row.max is None else row.max
+            if not (math.isfinite(value) and lo <= value <= hi):
+                unit = "" if row.unit == DIMENSIONLESS else f" {row.unit}"
+                raise ModelInputError(f"parameter {name} = {value!r}{unit} is outside its "
+                                      f"valid range [{lo:g}, {hi:g}]")
+
+    # ------------------------------------------------------------- subclass hooks
+    def create_model(self) -> Any:
+        """Build the numpy model from the parameters and the initial inputs."""
+        return None
+
+    def initialize_outputs(self) -> None:
+        """Compute the outputs at the start time (after `create_model`)."""
+
+    def step(self, time: float, dt: float) -> None:
+        """Advance the model over [time, time + dt] and write the outputs."""
+        raise NotImplementedError
+
+    def get_model_state(self) -> Any:
+        """Internal state beyond the variable values; default: the model's own state."""
+        if self.model is None or not hasattr(self.model, "get_state"):
+            return None
+        return self.model.get_state()
+
+    def set_model_state(self, state: Any) -> None:
+        if state is not None:
+            self.model.set_state(state)
+
+    # ------------------------------------------------------------------- FMU state
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {"real": encode_state(self.real), "other": {str(k): v for k, v in
+                                                             self.other.items()},
+                "mode": self._mode, "failure": self._failure,
+                "model": encode_state(self.get_model_state())}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        self.real[:] = decode_state(state["real"])
+        self.other = {int(k): v for k, v in state["other"].items()}
+        self._failure = state["failure"]
+        model_state = decode_state(state["model"])
+        if model_state is not None and self.model is None:
+            self.model = self.create_model()
+        self._mode = state["mode"]
+        self.set_model_state(model_state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        return json.loads(state.decode("utf-8"))
+
+    # -------------------------------------------------------------- description
+    def _read_build_stamp(self) -> dict[str, Any]:
+        if not self.resources:
+            return {}
+        path = Path(self.resources) / BUILD_STAMP_FILE
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def _stable_guid(self) -> uuid.UUID:
+        """The same sources give the same GUID, so a rebuild is the same FMU."""
+        stamp = self._read_build_stamp().get("source_hash", "unbuilt")
+        return uuid.uuid5(uuid.NAMESPACE_URL, f"supercav/{type(self).__name__}/{stamp}")
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
+        from pythonfmu import DefaultExperiment
+
+        self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.STEP_SIZE)
+        root = super().to_xml(model_options or {})
+        self._add_units(root)
+        self._add_model_structure(root)
+        return root
+
+    def _add_units(self, root: Element) -> None:
+        used = sorted({row.unit for row in self.VARIABLES
+                       if row.fmi_type == "Real" and row.unit != DIMENSIONLESS})
+        if used:
+            unit_defs = Element("UnitDefinitions")
+            for unit in used:
+                node = SubElement(unit_defs, "Unit", name=unit)
+                SubElement(node, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+            # UnitDefinitions goes right after CoSimulation (schema order)
+            children = list(root)
+            position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
+            root.insert(position, unit_defs)
+        for node in root.iter("ScalarVariable"):
+            vr = int(node.get("valueReference"))
+            row = self.var_of[vr]
+            typed = node[0]
+            if row.fmi_type == "Real" and row.unit != DIMENSIONLESS:
+                typed.set("unit", row.unit)
+            if row.fmi_type in ("Real", "Integer"):
+                fmt = (lambda x: f"{x:.16g}") if row.fmi_type == "Real" else (
+                    lambda x: str(int(x)))
+                if row.min is not None:
+                    typed.set("min", fmt(row.min))
+                if row.max is not None:
+                    typed.set("max", fmt(row.max))
+
+    def _add_model_structure(self, root: Element) -> None:
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = [vr for vr, row in sorted(self.var_of.items()) if row.causality == "output"]
+        if outputs:
+            out_node = SubElement(structure, "Outputs")
+            for vr in outputs:
+                # outputs change only inside do_step: no direct feedthrough from inputs
+                SubElement(out_node, "Unknown", index=str(vr + 1), dependencies="")
+            init_node = SubElement(structure, "InitialUnknowns")
+            for vr in outputs:
+                SubElement(init_node, "Unknown", index=str(vr + 1))

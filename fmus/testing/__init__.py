@@ -1,0 +1,1 @@
+"""Tiny FMUs with known answers (source, gain, integrator) for testing masters."""

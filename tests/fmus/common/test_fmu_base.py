@@ -1,0 +1,101 @@
+"""The FMU base through real FMUs: description, input checks, parameters, state."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from cosim.slave import initialize, open_slave
+
+
+@pytest.mark.parametrize("name", ["TestSource", "TestGain", "TestIntegrator"])
+def test_model_description_validates(fmu_dir, name):
+    assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
+
+
+def test_units_and_structure_written(fmu_dir):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_dir / "TestSource.fmu"))
+    assert {u.name for u in md.unitDefinitions} == {"1/s"}
+    freq = next(v for v in md.modelVariables if v.name == "frequency")
+    assert freq.unit == "1/s" and freq.min == "0" or float(freq.min) == 0.0
+    assert [u.variable.name for u in md.initialUnknowns] == ["y"]
+    assert [u.variable.name for u in md.outputs] == ["y"]
+
+
+def test_nan_input_is_discarded_with_named_message(fmu_dir):
+    s = open_slave(fmu_dir / "TestIntegrator.fmu")
+    try:
+        initialize(s, values={"x0": 1.0})
+        s.set({"u": 2.0})
+        s.fmu.doStep(0.0, 0.5)
+        s.set({"u": math.nan})
+        with pytest.raises(FMICallException) as err:
+            s.fmu.doStep(0.5, 0.5)
+        assert err.value.status == 2  # discard
+        assert "input u = nan" in s.last_error()
+        assert s.get("x") == pytest.approx(2.0)  # the refused step changed nothing
+        s.set({"u": 1.0})
+        s.fmu.doStep(0.5, 0.5)
+        assert s.get("x") == pytest.approx(2.5)
+    finally:
+        s.free()
+
+
+def test_fixed_parameter_refused_after_initialisation(fmu_dir):
+    s = open_slave(fmu_dir / "TestIntegrator.fmu")
+    try:
+        initialize(s, values={"x0": 1.0})
+        s.set({"x0": 5.0})
+        assert s.get("x0") == 1.0
+        assert any(status == "error" and "refused to set Real x0" in text
+                   for status, text in s.messages)
+    finally:
+        s.free()
+
+
+def test_fmu_state_restores_internal_state(fmu_dir):
+    s = open_slave(fmu_dir / "TestIntegrator.fmu")
+    try:
+        initialize(s, values={"x0": 1.0})
+        s.set({"u": 2.0})
+        for k in range(5):
+            s.fmu.doStep(0.1 * k, 0.1)
+        state = s.fmu.getFMUstate()
+        blob = s.fmu.serializeFMUstate(state)
+        for k in range(5, 10):
+            s.fmu.doStep(0.1 * k, 0.1)
+        end = s.get("x")
+        s.fmu.setFMUstate(state)
+        assert s.get("x") == pytest.approx(2.0)
+        for k in range(5, 10):
+            s.fmu.doStep(0.1 * k, 0.1)
+        assert s.get("x") == end
+        s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(blob))
+        for k in range(5, 10):
+            s.fmu.doStep(0.1 * k, 0.1)
+        assert s.get("x") == end
+        s.fmu.freeFMUstate(state)
+    finally:
+        s.free()
+
+
+def test_two_fmus_share_a_process(fmu_dir):
+    a = open_slave(fmu_dir / "TestGain.fmu", "a")
+    b = open_slave(fmu_dir / "TestIntegrator.fmu", "b")
+    try:
+        initialize(a, values={"k": 3.0})
+        initialize(b)
+        a.set({"u": 2.0})
+        b.set({"u": 1.0})
+        a.fmu.doStep(0.0, 0.1)
+        b.fmu.doStep(0.0, 0.1)
+        assert a.get("y") == 6.0
+        assert b.get("x") == pytest.approx(0.1)
+    finally:
+        a.free()
+        b.free()
