@@ -22,6 +22,13 @@ class FmuSpec:
 
 
 CATALOG: tuple[FmuSpec, ...] = (
+    FmuSpec("PitchADRC", "controllers.pitch_adrc_fmu", "pitch", "ADRC pitch controller"),
+    FmuSpec("PitchPID", "controllers.pitch_pid_fmu", "pitch", "PID pitch controller"),
+    FmuSpec("DepthLoop", "controllers.depth_loop_fmu", "depth", "outer depth loop"),
+    FmuSpec("VentilationConstant", "controllers.ventilation_constant_fmu", "ventilation",
+            "constant ventilation mass flow (baseline)"),
+    FmuSpec("VentilationPI", "controllers.ventilation_pi_fmu", "ventilation",
+            "PI cavity-length controller (baseline)"),
     FmuSpec("TestSource", "testing.source_fmu", "test", "sine source", testing=True),
     FmuSpec("TestGain", "testing.gain_fmu", "test", "static gain", testing=True),
     FmuSpec("TestIntegrator", "testing.integrator_fmu", "test", "integrator", testing=True),

@@ -37,7 +37,11 @@ UNITS: dict[str, dict[str, int]] = {
     "Pa/s": {"kg": 1, "m": -1, "s": -3},
     "kg/m3": {"kg": 1, "m": -3},
     "J/(kg.K)": {"m": 2, "s": -2, "K": -1},
-    "rad/(N.m.s2)": {"rad": 1, "kg": -1, "m": -2},
+    "rad/m": {"rad": 1, "m": -1},
+    "rad/(m.s)": {"rad": 1, "m": -1, "s": -1},
+    "rad.s/m": {"rad": 1, "s": 1, "m": -1},
+    "kg/(s.m)": {"kg": 1, "s": -1, "m": -1},
+    "kg/(s2.m)": {"kg": 1, "s": -2, "m": -1},
 }
 DIMENSIONLESS = "1"
 
