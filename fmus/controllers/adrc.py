@@ -17,8 +17,8 @@ b0 > 0, and theta, omega_z are positive nose up.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Mapping
 
 import numpy as np
 
@@ -36,8 +36,8 @@ DEFAULT_MAX_DEFLECTION = 0.35
 """Rudder magnitude limit, rad (20 deg): keeps the cavitator inside the small-deflection range
 of its force model; far above the ~0.05 rad the paper's manoeuvres need."""
 DEFAULT_MAX_RATE = 20.0
-"""Rudder rate limit, rad/s (~1150 deg/s): a fast electric servo; does not bind at the
-paper's gains except in the first milliseconds of a large command step."""
+"""Rudder rate limit, rad/s (~1150 deg/s): a fast electric servo; the closed-loop tests
+peak at 2.8 rad/s, so it binds only on harder transients (planing impacts)."""
 
 
 def check_limits(owner: str, max_deflection: float, max_rate: float) -> None:
@@ -93,11 +93,14 @@ class AdrcParams:
                 f"AdrcParams: delta_initial = {self.delta_initial!r} must lie within "
                 f"+-max_deflection = {self.max_deflection!r}"
             )
-        if not (isinstance(self.observer_input_delay, int) and self.observer_input_delay >= 0):
+        # FMU parameters may arrive as float or numpy integers: accept any whole number.
+        delay = self.observer_input_delay
+        if not (isinstance(delay, (int, float, np.integer, np.floating)) and delay >= 0
+                and float(delay).is_integer()):
             raise ModelInputError(
-                f"AdrcParams: observer_input_delay = {self.observer_input_delay!r} "
-                "must be an integer >= 0"
+                f"AdrcParams: observer_input_delay = {delay!r} must be a whole number >= 0"
             )
+        object.__setattr__(self, "observer_input_delay", int(delay))
 
 
 class AdrcPitch:

@@ -3,13 +3,16 @@
 A controller FMU names its numpy controller class, maps its FMU parameters to the
 controller's constructor arguments and its inputs to `step()` keywords, and lists which of
 `signals()` it publishes. At each do_step the controller is stepped with the communication
-step size the importer passes, on the inputs held at the start of the step; its output is
-then held over the next step.
+time the previous output was held (the step size the importer passes, or the time since
+the previous step when the step size changes), on the inputs at the start of the step; its
+output is then held over the step.
 """
 
 from __future__ import annotations
 
 from typing import Any, ClassVar
+
+import numpy as np
 
 from ..common.fmu_base import SupercavSlave
 
@@ -28,6 +31,7 @@ class ControllerSlave(SupercavSlave):
         controller = self.CONTROLLER(**kwargs)
         self._input_vrs = [(kw, self.vr[name]) for name, kw in self.INPUTS.items()]
         self._output_vrs = [(key, self.vr[name]) for name, key in self.SIGNALS.items()]
+        self._last_step: float | None = None
         return controller
 
     def initialize_outputs(self) -> None:
@@ -40,6 +44,23 @@ class ControllerSlave(SupercavSlave):
             real[vr] = signals[key]
 
     def step(self, time: float, dt: float) -> None:
+        # The controllers integrate over the time the previous output was held: the time
+        # since the previous step, which differs from dt when the step size changes.
+        # That is the previous call's step size (exact, where a difference of times would
+        # carry round-off into the cached discrete matrices).
+        held = dt if self._last_step is None else self._last_step
         real = self.real
-        self.model.step(dt, **{kw: float(real[vr]) for kw, vr in self._input_vrs})
+        self.model.step(held, **{kw: float(real[vr]) for kw, vr in self._input_vrs})
+        self._last_step = dt
         self._publish()
+
+    def get_model_state(self) -> Any:
+        state = self.model.get_state()
+        state["__last_step"] = np.array(np.nan if self._last_step is None else self._last_step)
+        return state
+
+    def set_model_state(self, state: Any) -> None:
+        state = dict(state)
+        last = float(state.pop("__last_step"))
+        self._last_step = None if np.isnan(last) else last
+        self.model.set_state(state)

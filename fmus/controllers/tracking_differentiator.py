@@ -13,8 +13,8 @@ of r over each step, so it is stable and overshoot-free at any step size.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
-from typing import Mapping
 
 import numpy as np
 
@@ -29,7 +29,7 @@ def check_step(owner: str, dt: float) -> float:
     """Return dt as float, or raise ModelInputError unless it is finite and > 0."""
     value = float(dt)
     if not (math.isfinite(value) and value > 0.0):
-        raise ModelInputError(f"{owner}: step size dt = {dt!r} s must be finite and > 0")
+        raise ModelInputError(f"{owner}: step size dt = {value!r} s must be finite and > 0")
     return value
 
 
@@ -37,7 +37,7 @@ def check_finite(owner: str, name: str, value: float) -> float:
     """Return value as float, or raise ModelInputError naming the input if not finite."""
     out = float(value)
     if not math.isfinite(out):
-        raise ModelInputError(f"{owner}: input {name} = {value!r} is not finite")
+        raise ModelInputError(f"{owner}: input {name} = {out!r} is not finite")
     return out
 
 
@@ -57,14 +57,16 @@ def check_state(owner: str, state: Mapping[str, np.ndarray], shapes: Mapping[str
 
 
 class StepCache:
-    """Per-dt cache of discrete matrices: a pure function of dt, so it is not state."""
+    """Per-dt cache of discrete coefficients: a pure function of dt, so it is not state
+    (a restored controller rebuilds it bit for bit)."""
 
-    def __init__(self, build, size: int = _CACHE_SIZE) -> None:
+    def __init__(self, build: Callable[[float], tuple[float, ...]],
+                 size: int = _CACHE_SIZE) -> None:
         self._build = build
         self._size = size
-        self._items: dict[float, object] = {}
+        self._items: dict[float, tuple[float, ...]] = {}
 
-    def get(self, dt: float):
+    def get(self, dt: float) -> tuple[float, ...]:
         item = self._items.get(dt)
         if item is None:
             if len(self._items) >= self._size:

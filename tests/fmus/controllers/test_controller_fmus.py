@@ -43,12 +43,14 @@ def test_fmu_matches_plain_controller(fmu_dir, name, cls, params, steps, output,
     slave = open_slave(fmu_dir / f"{name}.fmu")
     try:
         initialize(slave, values=params)
-        t = 0.0
+        t, held = 0.0, steps[0][0]
         for dt, inputs in steps:
             slave.set(inputs)
             slave.fmu.doStep(t, dt)
             t += dt
-            plain.step(dt, **{KW.get(k, k): v for k, v in inputs.items()})
+            # the FMU integrates over the time its previous output was held
+            plain.step(held, **{KW.get(k, k): v for k, v in inputs.items()})
+            held = dt
             assert slave.get(output) == plain.signals()[signal]
     finally:
         slave.free()

@@ -1,0 +1,185 @@
+"""Outer depth loop (paper Eq. 37): TD on the depth command and PID to a pitch command.
+
+In the paper's launch frame (y up):  theta_c = Kp (y1 - y) + Ki int(y1 - y) dt + Kd (y2 - v_y).
+With depth d = -y (positive down, docs/conventions.md) and e = v1 - depth this becomes
+
+    theta_ref = theta_ff - (Kp e + Ki int(e) dt + Kd (v2 - depth_rate))
+
+(going deeper, e > 0, needs the nose down, theta_ref < 0), with v1, v2 the TD output and
+rate for the depth command and, by default, the flight-path feed-forward
+
+    theta_ff = -asin(v2 / V)
+
+which is the pitch that makes depth_rate = -V sin(theta) equal the TD's rate v2. Without it
+(rate_feedforward=False: the paper's literal law) the error during the transition builds an
+integral that must be paid back by an overshoot; on the ideal pitch model that is 7.5 cm
+for a 5 m step, decaying over ~10 s (the slow closed-loop pole at -0.1 1/s): likely the
+paper's "steady error about 0.05 m", though it reports no overshoot. With the feed-forward
+the transition error is zero on that model, so the PID only corrects what the real pitch
+loop and speed changes leave.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..common.errors import ModelInputError
+from .pid import AntiWindup, check_anti_windup, default_tracking_time, integral_update
+from .tracking_differentiator import (
+    TdParams,
+    TrackingDifferentiator,
+    check_finite,
+    check_state,
+    check_step,
+)
+
+DEFAULT_A_TD = 1.15
+"""TD fast factor for the depth command, 1/s. The paper gives no value; 1.15 puts the 5 m
+step's 10-90 % rise at ~2.9 s and its 2 % settling at ~5.1 s (paper: ~3 s and ~5 s)."""
+DEFAULT_MAX_PITCH = 0.2
+"""Pitch command limit, rad (11.5 deg): well above the ~0.04 rad a 5 m manoeuvre needs at
+70 m/s, small enough to keep the body's angle to the flow modest in a 1.8 m cavity."""
+
+
+@dataclass(frozen=True)
+class DepthParams:
+    """Parameters of DepthLoop (SI units: gains in rad/m, rad/(m s), rad s/m).
+
+    speed: forward speed used by the feed-forward only, m/s (the role has no speed input).
+    """
+
+    a_td: float = DEFAULT_A_TD
+    kp: float = 0.0524
+    ki: float = 0.0052
+    kd: float = 0.0122
+    max_pitch: float = DEFAULT_MAX_PITCH
+    anti_windup: AntiWindup = "clamping"
+    tracking_time: float | None = None
+    rate_feedforward: bool = True
+    speed: float = 70.0
+    bumpless_start: bool = True
+
+    def __post_init__(self) -> None:
+        TdParams(a=self.a_td)
+        for name in ("kp", "ki", "kd"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ModelInputError(f"DepthParams: {name} = {value!r} must be finite and >= 0")
+        if not (self.max_pitch > 0.0 and not math.isnan(self.max_pitch)):
+            raise ModelInputError(f"DepthParams: max_pitch = {self.max_pitch!r} must be > 0")
+        if not (math.isfinite(self.speed) and self.speed > 0.0):
+            raise ModelInputError(f"DepthParams: speed = {self.speed!r} must be finite and > 0")
+        check_anti_windup("DepthParams", self.anti_windup, self.tracking_time)
+
+
+class DepthLoop:
+    """Role `depth`: step(dt, depth_ref=, depth=, depth_rate=) -> theta_ref [rad].
+
+    dt is the time since the previous call. On the first call after reset() the TD starts
+    at (depth, depth_rate) when bumpless_start, so the transition begins where the vehicle
+    is (a TD started at 0 while the vehicle is elsewhere would command a jump).
+    """
+
+    _name = "DepthLoop"
+
+    def __init__(self, params: DepthParams | None = None, **overrides: object) -> None:
+        base = params if params is not None else DepthParams()
+        self.params = replace(base, **overrides)
+        p = self.params
+        self._tracking_time = default_tracking_time(p.kp, p.ki, p.tracking_time)
+        self._td = TrackingDifferentiator(a=p.a_td)
+        self.reset()
+
+    def reset(self) -> None:
+        self._td.reset()
+        self._initialized = False
+        self._integral = 0.0
+        self._theta = 0.0
+        self._theta_unlimited = 0.0
+        self._feedforward = 0.0
+        self._error = 0.0
+
+    def _limit(self, theta: float) -> float:
+        m = self.params.max_pitch
+        return min(max(theta, -m), m)
+
+    def step(self, dt: float, *, depth_ref: float, depth: float, depth_rate: float) -> float:
+        dt = check_step(self._name, dt)
+        depth_ref = check_finite(self._name, "depth_ref", depth_ref)
+        depth = check_finite(self._name, "depth", depth)
+        depth_rate = check_finite(self._name, "depth_rate", depth_rate)
+        p = self.params
+        if not self._initialized:
+            if p.bumpless_start:
+                self._td.reset(depth, depth_rate)
+            self._initialized = True
+        v1, v2 = self._td.step(dt, depth_ref)
+        e = v1 - depth
+        ff = -math.asin(min(max(v2 / p.speed, -1.0), 1.0)) if p.rate_feedforward else 0.0
+        rest = ff - p.kp * e - p.kd * (v2 - depth_rate)
+        # The integral term enters with a minus sign: its increment is -Ki e dt.
+        self._integral, self._theta_unlimited, self._theta = integral_update(
+            p.anti_windup, self._integral, -p.ki * e * dt, rest, self._limit, dt,
+            self._tracking_time, self._theta - self._theta_unlimited)
+        self._feedforward = ff
+        self._error = e
+        return self._theta
+
+    @property
+    def theta_ref(self) -> float:
+        return self._theta
+
+    @property
+    def theta_unlimited(self) -> float:
+        return self._theta_unlimited
+
+    @property
+    def saturated(self) -> bool:
+        return self._theta != self._theta_unlimited
+
+    @property
+    def v1(self) -> float:
+        return self._td.v1
+
+    @property
+    def v2(self) -> float:
+        return self._td.v2
+
+    @property
+    def integral(self) -> float:
+        """The integral term -Ki integral(v1 - depth) dt, rad."""
+        return self._integral
+
+    @property
+    def feedforward(self) -> float:
+        return self._feedforward
+
+    @property
+    def error(self) -> float:
+        """v1 - depth, m."""
+        return self._error
+
+    def signals(self) -> dict[str, float]:
+        return {"theta_ref": self._theta, "theta_unlimited": self._theta_unlimited,
+                "v1": self.v1, "v2": self.v2, "integral": self._integral,
+                "feedforward": self._feedforward, "error": self._error}
+
+    _SCALARS = ("integral", "theta", "theta_unlimited", "feedforward", "error")
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        state = {"initialized": np.array(self._initialized), "td": self._td.get_state()["v"]}
+        state.update({k: np.array(getattr(self, "_" + k)) for k in self._SCALARS})
+        return state
+
+    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
+        shapes: dict[str, tuple] = {"initialized": (), "td": (2,)}
+        shapes.update({k: () for k in self._SCALARS})
+        check_state(self._name, state, shapes)
+        self._initialized = bool(state["initialized"])
+        self._td.set_state({"v": state["td"]})
+        for k in self._SCALARS:
+            setattr(self, "_" + k, float(state[k]))

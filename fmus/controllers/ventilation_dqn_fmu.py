@@ -1,0 +1,81 @@
+"""VentilationDQN FMU: the trained DQN cavity-length controller (docs/dqn.md).
+
+The Q-network is read from the FMU's resources (`dqn_policy.npz`, written by
+cosim/rl/train_dqn.py) when initialisation ends; a missing or corrupt file is reported by
+the base as an initialisation failure naming the file. A decision is taken at the end of
+initialisation and then every `decision_interval` on the inputs held at the start of the
+step; the chosen mass flow is held in between, as in the training environment.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pythonfmu.enums import Fmi2Status
+
+from ..common.errors import ModelInputError
+from ..common.fmu_base import SupercavSlave
+from ..common.variables import Var
+from .dqn_policy import DqnPolicy
+from .roles import VENTILATION_INPUTS, VENTILATION_OUTPUTS
+
+POLICY_FILE = "dqn_policy.npz"
+
+
+class VentilationDQN(SupercavSlave):
+    MODEL_NAME = "VentilationDQN"
+    DESCRIPTION = ("DQN cavity-length controller: one of 6 ventilation levels every decision "
+                   "interval from (depth, speed, cavity length)")
+    VARIABLES = (
+        *VENTILATION_INPUTS,
+        *VENTILATION_OUTPUTS,
+        Var("decision_interval", "parameter", "s",
+            "time between decisions; 0 = the interval the policy was trained with", 0.0,
+            min=0.0, max=10.0),
+        Var("dqn.action", "output", "1", "index of the ventilation level held (0-based)", 0),
+        Var("dqn.q_max", "output", "1", "Q-value of the chosen level at the last decision"),
+        Var("dqn.decision_interval", "output", "s", "decision interval in use"),
+    )
+
+    def create_model(self) -> Any:
+        if not self.resources:
+            raise ModelInputError(f"no resources folder: cannot read {POLICY_FILE}")
+        policy = DqnPolicy.load(Path(self.resources) / POLICY_FILE)
+        self._interval = self.value("decision_interval") or policy.decision_interval
+        self._vr_in = [self.vr[name] for name in
+                       ("depth", "speed", "cavity.length", "cavity.length_ref")]
+        self._warned_ref = False
+        return policy
+
+    def _inputs(self) -> dict[str, float]:
+        depth, speed, length, length_ref = (float(self.real[vr]) for vr in self._vr_in)
+        if length_ref > 0.0 and self.model.extrapolating(length_ref) and not self._warned_ref:
+            self._warned_ref = True
+            self.log(f"{self.modelName}: cavity.length_ref = {length_ref:g} m differs from the "
+                     f"{self.model.length_ref:g} m the policy was trained for; the length is "
+                     "rescaled, an extrapolation", Fmi2Status.warning)
+        return {"depth": depth, "speed": speed, "cavity_length": length,
+                "cavity_length_ref": length_ref}
+
+    def _publish(self) -> None:
+        policy: DqnPolicy = self.model
+        self.real[self.vr["ventilation.mass_flow"]] = policy.mass_flow
+        self.real[self.vr["dqn.q_max"]] = policy.q_max
+        self.real[self.vr["dqn.decision_interval"]] = self._interval
+        self.other[self.vr["dqn.action"]] = int(policy.action)
+
+    def initialize_outputs(self) -> None:
+        self.model.decide(**self._inputs())
+        self._publish()
+
+    def step(self, time: float, dt: float) -> None:
+        self.model.step(dt, decision_interval=self._interval, **self._inputs())
+        self._publish()
+
+    def get_model_state(self) -> Any:
+        return None if self.model is None else self.model.get_state()
+
+    def set_model_state(self, state: Any) -> None:
+        if state is not None:
+            self.model.set_state(state)
