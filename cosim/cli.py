@@ -1,14 +1,33 @@
-"""The `supercav` command line: a thin layer over the library API."""
+"""The `supercav` command line: a thin layer over the library API.
+
+Every command returns an exit code: 0 for success, 1 for a user error (bad system file,
+missing FMU or file, bad option), 2 for a run that an FMU stopped (its partial results are
+written first), 130 when interrupted. A user error prints one line on stderr, no traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
+from typing import Any
 
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
 
+def _fmu_dir(args: argparse.Namespace) -> Path:
+    from .system import default_fmu_dir
+
+    return Path(args.fmu_dir) if getattr(args, "fmu_dir", None) else default_fmu_dir()
+
+
+def _note(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr)
+
+
+# ------------------------------------------------------------------------------ build
 def _cmd_build(args: argparse.Namespace) -> int:
     from .build import build_all
 
@@ -18,6 +37,196 @@ def _cmd_build(args: argparse.Namespace) -> int:
         state = "built" if result.rebuilt else "up to date"
         print(f"{result.spec.name:22s} {state:11s} {result.path}")
     return 0
+
+
+# ------------------------------------------------------------------------------ run
+def _build_missing(err: Any, args: argparse.Namespace) -> bool:
+    """Build the catalog FMUs a system misses in the default FMU folder; False if none."""
+    from .system import FMU_DIR_ENV, default_fmu_dir
+
+    if getattr(args, "no_build", False) or args.fmu_dir or os.environ.get(FMU_DIR_ENV):
+        return False
+    from .catalog import CATALOG
+
+    folder = default_fmu_dir()
+    known = {item.name for item in CATALOG}
+    names = sorted({p.stem for p in err.missing_fmus
+                    if p.parent == folder and p.suffix == ".fmu" and p.stem in known})
+    if not names:
+        return False
+    from .build import build_all
+
+    print(f"building {', '.join(names)} into {folder} (once; `supercav build` builds all)",
+          file=sys.stderr)
+    build_all(folder, names=names)
+    return True
+
+
+def _load(args: argparse.Namespace, **extra: Any) -> Any:
+    from .system import SystemFileError, load_system
+
+    def load() -> Any:
+        return load_system(args.system, fmu_dir=_fmu_dir(args), overrides=args.set or None,
+                           swaps=args.swap or None, **extra)
+
+    try:
+        system = load()
+    except SystemFileError as err:
+        # the README's quick start runs a scenario on a fresh clone: build what is missing
+        if not err.missing_fmus or not _build_missing(err, args):
+            raise
+        system = load()
+    for note in system.notes:
+        _note(note)
+    return system
+
+
+def _format_metric(value: Any) -> str:
+    if isinstance(value, float):
+        return "n/a" if not math.isfinite(value) else f"{value:.6g}"
+    return "n/a" if value is None else str(value)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .master import simulate
+
+    system = _load(args, stop_time=args.stop_time, step=args.step,
+                   output_interval=args.output_interval, algorithm=args.algorithm)
+    progress = False if args.quiet else None
+    result = simulate(system, progress=progress)
+    out = Path(args.out) if args.out else Path("results") / system.name
+    written = result.write_outputs(out, plot=args.plot)
+    if not args.quiet:
+        for key, value in result.metrics().items():
+            if key != "status":
+                print(f"{key:30s} {_format_metric(value)}")
+        print(f"wrote {', '.join(str(p) for p in written.values())}")
+    if result.status.startswith("interrupted"):
+        print(f"supercav run: {result.status_line()}", file=sys.stderr)
+        return 130
+    if not result.ok:
+        print(f"supercav run: {result.status_line()} (partial results in {out})",
+              file=sys.stderr)
+        return 2
+    print(result.status_line())
+    return 0
+
+
+# ------------------------------------------------------------------------------ list / info
+def _cmd_list(args: argparse.Namespace) -> int:
+    from .scenarios import list_scenarios
+
+    scenarios = list_scenarios()
+    width = max((len(n) for n, _ in scenarios), default=0)
+    for name, description in scenarios:
+        print(f"{name:{width}s}  {description}")
+    return 0
+
+
+def _find_fmu(text: str, fmu_dir: Path) -> Path:
+    path = Path(text)
+    for candidate in (path, fmu_dir / path, fmu_dir / f"{text}.fmu"):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"no FMU {text} (looked in . and {fmu_dir}; build them with "
+                            "`supercav build`)")
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from fmpy import read_model_description
+
+    from .system import start_value, variable_unit
+
+    path = _find_fmu(args.fmu, _fmu_dir(args))
+    try:
+        md = read_model_description(str(path))
+    except Exception as err:  # FMPy raises plain exceptions for broken archives
+        raise ValueError(f"cannot read {path}: {err}") from None
+    kinds = [k for k, present in (("co-simulation", md.coSimulation),
+                                  ("model exchange", md.modelExchange)) if present]
+    print(f"{md.modelName}  ({path})")
+    print(f"  FMI {md.fmiVersion} {', '.join(kinds)}; generated by {md.generationTool}")
+    if md.description:
+        print(f"  {md.description}")
+    if md.defaultExperiment is not None:
+        d = md.defaultExperiment
+        parts = [f"{k} {getattr(d, a)}" for k, a in (("start", "startTime"), ("stop", "stopTime"),
+                                                      ("step", "stepSize")) if getattr(d, a)]
+        if parts:
+            print(f"  default experiment: {', '.join(parts)}")
+    for title, causality in (("inputs", "input"), ("outputs", "output"),
+                             ("parameters", "parameter")):
+        rows = [v for v in md.modelVariables if v.causality == causality]
+        print(f"\n{title} ({len(rows)}):")
+        if not rows:
+            continue
+        table = []
+        for v in rows:
+            start = start_value(v)
+            rng = ""
+            if v.min is not None or v.max is not None:
+                lo, hi = ("" if x is None else x for x in (v.min, v.max))
+                rng = f"[{lo}, {hi}]"
+            table.append((v.name, v.type, variable_unit(v, "1") if v.type == "Real" else "",
+                          "" if start is None else str(start), rng, v.description or ""))
+        widths = [max(len(r[i]) for r in table) for i in range(5)]
+        for r in table:
+            print("  " + "  ".join(r[i].ljust(widths[i]) for i in range(5)) + "  " + r[5])
+    return 0
+
+
+# ------------------------------------------------------------------------------ plot / ssp
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plots import plot_result
+    from .results import read_results
+
+    result = read_results(args.results)
+    out = Path(args.out) if args.out else Path(args.results).parent
+    if not len(result.time):
+        raise ValueError(f"{args.results} has no samples to plot")
+    for path in plot_result(result, out):
+        print(path)
+    return 0
+
+
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from .ssp import export_ssp
+
+    system = _load(args)
+    for warning in export_ssp(system, args.out, parameters="ssv" if args.ssv else "inline"):
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    try:
+        from .validate import validate_paths
+    except ImportError as err:
+        raise RuntimeError(f"the FMU validator is not available ({err})") from None
+    if args.fmus:
+        paths = [_find_fmu(p, _fmu_dir(args)) for p in args.fmus]
+    else:
+        folder = _fmu_dir(args)
+        paths = sorted(folder.glob("*.fmu"))
+        if not paths:
+            raise FileNotFoundError(f"no FMUs in {folder} (build them with `supercav build`)")
+    problems = validate_paths(paths)
+    return 0 if problems == 0 else 1
+
+
+# ------------------------------------------------------------------------------ parser
+def _system_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("system", help="system file (TOML) or built-in scenario name")
+    p.add_argument("--set", action="append", metavar="COMP.VAR=VALUE", default=[],
+                   help="set a parameter, an input start value or a signal field "
+                        "(SIGNAL.FIELD=VALUE); repeatable")
+    p.add_argument("--swap", action="append", metavar="COMP=FILE.fmu", default=[],
+                   help="replace a component's FMU by one with the same interface; repeatable")
+    p.add_argument("--fmu-dir", help="folder of the FMUs named in the system file (default "
+                                     "$SUPERCAV_FMU_DIR or build/fmus)")
+    p.add_argument("--no-build", action="store_true",
+                   help="do not build missing FMUs into the default folder build/fmus")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,6 +241,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--testing", action="store_true", help="also build the test FMUs")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
     p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser("run", help="run a system file or a built-in scenario")
+    _system_options(p)
+    p.add_argument("--stop-time", type=float, metavar="T", help="override the stop time, s")
+    p.add_argument("--step", type=float, metavar="H", help="override the communication step, s")
+    p.add_argument("--output-interval", type=float, metavar="DT",
+                   help="override the output interval, s (a multiple of the step)")
+    p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
+                   help="override the coupling algorithm")
+    p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME)")
+    p.add_argument("--plot", action="store_true", help="also write the PNG panels")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics listing")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("list", help="list the built-in scenarios")
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("info", help="describe an FMU: variables, units, start values")
+    p.add_argument("fmu", help="FMU file, or a name in the FMU folder (Vehicle)")
+    p.add_argument("--fmu-dir", help="FMU folder (default $SUPERCAV_FMU_DIR or build/fmus)")
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("plot", help="plot a results CSV into PNG panels")
+    p.add_argument("results", help="results CSV (FMPy format)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("export-ssp", help="export a system as an SSP 1.0 archive")
+    _system_options(p)
+    p.add_argument("out", help="the .ssp file to write")
+    p.add_argument("--ssv", action="store_true",
+                   help="parameter values in .ssv files instead of inline")
+    p.set_defaults(func=_cmd_export_ssp)
+
+    p = sub.add_parser("validate", help="check FMUs against the FMI standard and the "
+                                        "project's rules")
+    p.add_argument("fmus", nargs="*", help="FMU files or names (default: all in the folder)")
+    p.add_argument("--fmu-dir", help="FMU folder (default $SUPERCAV_FMU_DIR or build/fmus)")
+    p.set_defaults(func=_cmd_validate)
     return parser
 
 
@@ -43,7 +291,16 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("supercav: interrupted", file=sys.stderr)
         return 130
-    except (KeyError, ValueError, FileNotFoundError, RuntimeError) as err:
-        message = err.args[0] if isinstance(err, KeyError) and err.args else err
-        print(f"supercav {args.command}: {message}", file=sys.stderr)
+    except BrokenPipeError:
+        # output piped into `head` and the reader left: nothing went wrong here
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except (KeyError, ValueError, FileNotFoundError, RuntimeError, OSError) as err:
+        # SystemFileError (a ValueError) lists every problem of the file on one line
+        if hasattr(err, "one_line"):
+            message: Any = err.one_line()
+        else:
+            message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        text = " ".join(str(message).split())
+        print(f"supercav {args.command}: {text}", file=sys.stderr)
         return 1

@@ -37,6 +37,8 @@ def _row(var: Var) -> str:
     elif var.components:
         name = var.name.replace("{}", "{" + ",".join(var.components) + "}")
     start = "" if var.causality == "output" else repr(var.start)
+    if isinstance(var.start, tuple):
+        start = f"{var.start[0]!r} .. {var.start[-1]!r}"
     limits = ""
     if var.min is not None or var.max is not None:
         lo = "-inf" if var.min is None else f"{var.min:g}"

@@ -95,6 +95,7 @@ class SupercavSlave(Fmi2Slave):
         self.version = self._read_build_stamp().get("version", "dev")
         self.guid = self._stable_guid()
         self._mode = "instantiated"
+        self._init_dirty = False
         self._failure: str | None = None
         self.model: Any = None
         self._expand_table()
@@ -111,17 +112,17 @@ class SupercavSlave(Fmi2Slave):
         self.other: dict[int, Any] = {}
         for row in rows:
             first = len(self.vr)
-            for name in row.names():
+            for name, start in zip(row.names(), row.starts, strict=True):
                 vr = len(self.vr)
                 if name in self.vr:
                     raise ValueError(f"{self.modelName}: variable {name} declared twice")
                 self.vr[name] = vr
                 self.var_of[vr] = row
                 if row.fmi_type == "Real":
-                    real_starts.append(float(row.start))
+                    real_starts.append(float(start))
                 else:
-                    self.other[vr] = row.start
-                self._register(row, name, vr)
+                    self.other[vr] = start
+                self._register(row, name, vr, start)
             self.blocks[row.name] = slice(first, len(self.vr))
         self.n_real = len(real_starts)
         self.real = np.array(real_starts, dtype=float)
@@ -135,7 +136,7 @@ class SupercavSlave(Fmi2Slave):
                             if row.causality == "parameter"
                             and row.fmi_variability in ("fixed", "constant")}
 
-    def _register(self, row: Var, name: str, vr: int) -> None:
+    def _register(self, row: Var, name: str, vr: int, start: Any) -> None:
         cls = _FMI_CLASSES[row.fmi_type]
         causality = Fmi2Causality[row.causality]
         variability = Fmi2Variability[row.fmi_variability]
@@ -148,7 +149,7 @@ class SupercavSlave(Fmi2Slave):
         var = cls(name, causality=causality, variability=variability,
                   description=row.description or None, getter=getter, setter=None)
         if row.causality in ("parameter", "input"):
-            var.start = row.start
+            var.start = start
         self.register_variable(var, nested=False)
         if var.value_reference != vr:  # the flat storage relies on this
             raise AssertionError(f"{name}: value reference {var.value_reference} != {vr}")
@@ -176,6 +177,8 @@ class SupercavSlave(Fmi2Slave):
 
     # ------------------------------------------------------------------ get / set
     def get_real(self, vrs: list[int]) -> list[float]:
+        if self._init_dirty:
+            self._compute_initial_outputs()
         real, n = self.real, self.n_real
         out = []
         for vr in vrs:
@@ -191,6 +194,8 @@ class SupercavSlave(Fmi2Slave):
                 self.real[vr] = value
 
     def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
+        if self._init_dirty:
+            self._compute_initial_outputs()
         out = []
         for vr in vrs:
             if vr not in self.other or type(self.other[vr]) is not kind:
@@ -237,6 +242,8 @@ class SupercavSlave(Fmi2Slave):
             problem = (f"is a {row.fmi_variability} parameter: it can only be set before "
                        "initialisation ends; the value is unchanged")
         else:
+            if self._mode == "initialization":
+                self._init_dirty = True
             return True
         self.log(f"{self.modelName}: refused to set {kind} {self._name_of(vr)}: it {problem}",
                  Fmi2Status.error)
@@ -248,13 +255,31 @@ class SupercavSlave(Fmi2Slave):
     # ------------------------------------------------------------------ life cycle
     def enter_initialization_mode(self) -> None:
         self._mode = "initialization"
+        self._init_dirty = True
+
+    def _compute_initial_outputs(self) -> None:
+        """Outputs are initial unknowns: a master may read them in initialisation mode, so
+        they are computed from the values set so far whenever one is read. Errors are left
+        for exit_initialization_mode to report."""
+        self._init_dirty = False
+        try:
+            self._build()
+        except Exception:
+            self.model = None
+
+    def _build(self) -> None:
+        self._check_parameters()
+        self.model = self.create_model()
+        self.initialize_outputs()
 
     def exit_initialization_mode(self) -> None:
+        dirty = self._init_dirty or self.model is None
+        self._init_dirty = False
         self._mode = "stepping"
+        if not dirty:
+            return
         try:
-            self._check_parameters()
-            self.model = self.create_model()
-            self.initialize_outputs()
+            self._build()
         except (ModelInputError, ModelValidityError) as err:
             # pythonfmu turns an exception into fmi2Fatal; the failure is reported by the
             # log now and by fmi2Discard at every do_step
@@ -349,14 +374,25 @@ class SupercavSlave(Fmi2Slave):
                 "model": encode_state(self.get_model_state())}
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        self.real[:] = decode_state(state["real"])
-        self.other = {int(k): v for k, v in state["other"].items()}
+        def restore_values() -> None:
+            self.real[:] = decode_state(state["real"])
+            self.other = {int(k): v for k, v in state["other"].items()}
+
+        restore_values()
         self._failure = state["failure"]
-        model_state = decode_state(state["model"])
-        if model_state is not None and self.model is None:
-            self.model = self.create_model()
+        self._init_dirty = False
+        if self.model is None and state["mode"] not in ("instantiated", "initialization"):
+            # a state saved by an initialised instance, restored into one that never was
+            # (deserialized into a fresh instance): build the model from the saved
+            # parameters first, then put the saved values back over what that computed
+            try:
+                self._build()
+            except Exception as err:
+                self._fail(f"restoring the FMU state failed: {err!r}")
+                return
+            restore_values()
         self._mode = state["mode"]
-        self.set_model_state(model_state)
+        self.set_model_state(decode_state(state["model"]))
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:

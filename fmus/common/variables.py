@@ -58,7 +58,7 @@ class Var:
     causality: str
     unit: str = DIMENSIONLESS
     description: str = ""
-    start: float | int | bool | str = 0.0
+    start: float | int | bool | str | tuple = 0.0
     min: float | None = None
     max: float | None = None
     variability: str | None = None
@@ -74,12 +74,23 @@ class Var:
             raise ValueError(f"{self.name}: an array variable needs a '{{}}' in its name")
 
     @property
+    def starts(self) -> tuple:
+        """One start value per scalar (`start` may be a tuple for an array row)."""
+        n = len(self.names())
+        if isinstance(self.start, tuple):
+            if len(self.start) != n:
+                raise ValueError(f"{self.name}: {len(self.start)} start values for {n} scalars")
+            return self.start
+        return (self.start,) * n
+
+    @property
     def fmi_type(self) -> str:
-        if isinstance(self.start, bool):
+        first = self.start[0] if isinstance(self.start, tuple) else self.start
+        if isinstance(first, bool):
             return "Boolean"
-        if isinstance(self.start, int):
+        if isinstance(first, int):
             return "Integer"
-        if isinstance(self.start, str):
+        if isinstance(first, str):
             return "String"
         return "Real"
 

@@ -1,0 +1,446 @@
+"""The same FMUs in importers other than FMPy: libcosim, ecos, fmu-manipulation-toolbox.
+
+- `run_ssp_libcosim` runs an SSP in libcosim (Open Simulation Platform, C++, through
+  libcosimpy) with its fixed-step algorithm; `run_fmpy_reference` runs the same system
+  in a hand-written FMPy loop with libcosim's algorithm order, for comparison.
+- `run_in_ecos` runs an FMU or SSP in ecospy's `ecos` command line: a C++ process with
+  no Python of its own, into which our pythonfmu FMUs embed Python (`ecos_environment`
+  is the LD_PRELOAD recipe that makes this work).
+- `fmutool_check` is fmu-manipulation-toolbox's `fmutool -check` through its Python API.
+- `SspSystem` / `write_ssp` write a minimal SSP 1.0 (SystemStructure.ssd, FMUs in
+  resources/, parameters as an inline parameter set named "initial"), for the tests
+  until the master's `cosim.ssp.export_ssp` covers a system.
+"""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+import logging
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from xml.etree.ElementTree import Element, ElementTree, SubElement, indent, register_namespace
+
+import numpy as np
+
+PARAMETER_SET = "initial"
+"""Name of the inline parameter set `write_ssp` writes (ecos applies it by this name)."""
+
+_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+
+
+# ------------------------------------------------------------------------- the system
+@dataclass(frozen=True)
+class SspSystem:
+    """FMU instances, output -> input connections ("inst.var") and parameter values."""
+
+    name: str
+    components: Mapping[str, Path]
+    connections: Sequence[tuple[str, str]] = ()
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+def _split(ref: str) -> tuple[str, str]:
+    """'instance.variable' -> (instance, variable); variable names may hold dots."""
+    instance, _, variable = ref.partition(".")
+    if not variable:
+        raise ValueError(f"{ref!r} is not 'instance.variable'")
+    return instance, variable
+
+
+def _ssp_type(value: Any) -> str:
+    if isinstance(value, bool):
+        return "Boolean"
+    if isinstance(value, int):
+        return "Integer"
+    if isinstance(value, str):
+        return "String"
+    return "Real"
+
+
+def write_ssp(system: SspSystem, out: Path) -> Path:
+    """Write `system` as an SSP: a folder, or a zip archive when `out` ends with .ssp."""
+    out = Path(out)
+    staging = Path(tempfile.mkdtemp(prefix="supercav_ssp_")) if out.suffix == ".ssp" else out
+    try:
+        (staging / "resources").mkdir(parents=True, exist_ok=True)
+        for fmu in system.components.values():
+            shutil.copy2(fmu, staging / "resources" / Path(fmu).name)
+        for prefix, uri in (("ssd", _SSD), ("ssc", _SSC), ("ssv", _SSV)):
+            register_namespace(prefix, uri)  # readable prefixes instead of ns0, ns1
+        tree = ElementTree(_ssd_root(system))
+        indent(tree)
+        tree.write(staging / "SystemStructure.ssd", encoding="UTF-8", xml_declaration=True)
+        if out.suffix == ".ssp":
+            out.parent.mkdir(parents=True, exist_ok=True)
+            with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
+                for path in sorted(staging.rglob("*")):
+                    if path.is_file():
+                        archive.write(path, path.relative_to(staging).as_posix())
+    finally:
+        if out.suffix == ".ssp":
+            shutil.rmtree(staging, ignore_errors=True)
+    return out
+
+
+def _ssd_root(system: SspSystem) -> Element:
+    root = Element(f"{{{_SSD}}}SystemStructureDescription",
+                   {"version": "1.0", "name": system.name})
+    sys_node = SubElement(root, f"{{{_SSD}}}System", {"name": system.name})
+    elements = SubElement(sys_node, f"{{{_SSD}}}Elements")
+    for inst, fmu in system.components.items():
+        _component(elements, inst, Path(fmu), {
+            var: value for ref, value in system.parameters.items()
+            for i, var in [_split(ref)] if i == inst})
+    if system.connections:
+        conns = SubElement(sys_node, f"{{{_SSD}}}Connections")
+        for source, target in system.connections:
+            (se, sc), (te, tc) = _split(source), _split(target)
+            SubElement(conns, f"{{{_SSD}}}Connection", {
+                "startElement": se, "startConnector": sc,
+                "endElement": te, "endConnector": tc})
+    SubElement(root, f"{{{_SSD}}}DefaultExperiment", {"startTime": "0"})
+    return root
+
+
+def _component(parent: Element, inst: str, fmu: Path, params: dict[str, Any]) -> None:
+    """A Component with a connector per input/output/parameter and its parameter set."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    comp = SubElement(parent, f"{{{_SSD}}}Component", {
+        "name": inst, "source": f"resources/{fmu.name}",
+        "type": "application/x-fmu-sharedlibrary"})
+    connectors = SubElement(comp, f"{{{_SSD}}}Connectors")
+    for v in md.modelVariables:
+        if v.causality in ("input", "output", "parameter"):
+            node = SubElement(connectors, f"{{{_SSD}}}Connector",
+                              {"name": v.name, "kind": v.causality})
+            SubElement(node, f"{{{_SSC}}}{'Integer' if v.type == 'Enumeration' else v.type}")
+    if not params:
+        return
+    binding = SubElement(SubElement(comp, f"{{{_SSD}}}ParameterBindings"),
+                         f"{{{_SSD}}}ParameterBinding")
+    pset = SubElement(SubElement(binding, f"{{{_SSD}}}ParameterValues"),
+                      f"{{{_SSV}}}ParameterSet", {"version": "1.0", "name": PARAMETER_SET})
+    values = SubElement(pset, f"{{{_SSV}}}Parameters")
+    for var, value in params.items():
+        node = SubElement(values, f"{{{_SSV}}}Parameter", {"name": var})
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        else:
+            text = repr(float(value)) if _ssp_type(value) == "Real" else str(value)
+        SubElement(node, f"{{{_SSV}}}{_ssp_type(value)}", {"value": text})
+
+
+def _steps(start: float, stop: float, step: float) -> int:
+    n = round((stop - start) / step)
+    if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
+        raise ValueError(f"[{start}, {stop}] s is not a whole number of {step} s steps")
+    return n
+
+
+# ---------------------------------------------------------------------------- libcosim
+def seconds_to_ns(seconds: float) -> int:
+    """libcosim's time unit. Its Python binding truncates a float to an int nanosecond
+    count: 0.01 would become 0 ns and crash, so convert here and insist on whole ns."""
+    ns = round(seconds * 1e9)
+    if ns <= 0 or abs(ns - seconds * 1e9) > 1e-3:
+        raise ValueError(f"{seconds!r} s is not a positive whole number of nanoseconds")
+    return ns
+
+
+def run_ssp_libcosim(ssp_path: Path, stop: float, step: float,
+                     variables: Sequence[str]) -> dict[str, np.ndarray]:
+    """Run an SSP (folder, .ssd or .ssp) in libcosim's fixed-step algorithm from t = 0.
+
+    Returns "time" (s) and each "instance.variable" (Real or Integer) at t = 0 (after
+    initialisation) and after every step. libcosim steps all FMUs in parallel, then
+    copies outputs to inputs (Jacobi); it applies the SSP's inline parameter bindings.
+    """
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    n = _steps(0.0, stop, step)
+    step_ns = seconds_to_ns(step)
+    log_output_level(CosimLogLevel.WARNING)  # the default level logs every FMI call
+    execution = CosimExecution.from_ssp_file(str(ssp_path), step_size=step_ns)
+    observer = CosimObserver.create_time_series(buffer_size=n + 2)
+    execution.add_observer(observer)
+    wanted: list[tuple[str, int, int, CosimVariableType]] = []
+    for ref in variables:
+        inst, var = _split(ref)
+        index = execution.slave_index_from_instance_name(inst)
+        if index is None:
+            raise KeyError(f"no instance {inst!r} in {ssp_path}")
+        desc = next((v for v in execution.slave_variables(index)
+                     if v.name.decode() == var), None)
+        if desc is None:
+            raise KeyError(f"{inst} has no variable {var!r}")
+        kind = CosimVariableType(desc.type)
+        if kind not in (CosimVariableType.REAL, CosimVariableType.INTEGER):
+            raise TypeError(f"{ref}: only Real and Integer variables can be observed")
+        observer.start_time_series(index, desc.reference, kind)
+        wanted.append((ref, index, desc.reference, kind))
+    if not execution.simulate_until(n * step_ns):
+        raise RuntimeError(f"libcosim failed to simulate {ssp_path} to {stop} s")
+    out: dict[str, np.ndarray] = {}
+    for ref, index, vr, kind in wanted:
+        get = (observer.time_series_real_samples if kind == CosimVariableType.REAL
+               else observer.time_series_integer_samples)
+        # libcosimpy trims its answer by counting step numbers equal to 0, so the step-0
+        # sample comes back only when asked together with step 1, and steps 1..n apart
+        t0, _, v0 = get(index, vr, 0, 2)
+        times, steps, values = get(index, vr, 1, n)
+        if len(values) != n or steps[-1] != n:
+            raise RuntimeError(f"{ref}: libcosim returned {len(values)} of {n} samples")
+        out[ref] = np.array([v0[0], *values], dtype=float)
+        out["time"] = np.array([t0[0], *times], dtype=float) * 1e-9
+    if "time" not in out:
+        out["time"] = np.arange(n + 1) * step
+    return out
+
+
+# ---------------------------------------------------------------- FMPy reference loop
+def run_fmpy_reference(system: SspSystem, stop: float, step: float,
+                       variables: Sequence[str]) -> dict[str, np.ndarray]:
+    """The system in a hand-written FMPy loop, in libcosim's order of calls.
+
+    Initialisation: enter initialisation mode, set the parameters, copy outputs to inputs
+    once per FMU (libcosim's initial-value iterations), exit, copy again. Then at every
+    step: doStep on every FMU at t = k h, then copy every output to its inputs (Jacobi).
+    """
+    from cosim.slave import open_slave
+
+    n = _steps(0.0, stop, step)
+    slaves = {}
+    try:
+        for inst, fmu in system.components.items():
+            slaves[inst] = open_slave(fmu, instance_name=inst)
+        links = []
+        for source, target in system.connections:
+            (si, sv), (ti, tv) = _split(source), _split(target)
+            links.append((slaves[si], slaves[si].vr[sv], slaves[ti], slaves[ti].vr[tv]))
+
+        def transfer() -> None:
+            values = [src.fmu.getReal([svr])[0] for src, svr, _, _ in links]
+            for (_, _, dst, dvr), value in zip(links, values, strict=True):
+                dst.fmu.setReal([dvr], [value])
+
+        for s in slaves.values():
+            s.fmu.setupExperiment(startTime=0.0)
+            s.fmu.enterInitializationMode()
+        for ref, value in system.parameters.items():
+            inst, var = _split(ref)
+            slaves[inst].set({var: value})
+        for _ in slaves:
+            transfer()
+        for s in slaves.values():
+            s.fmu.exitInitializationMode()
+        transfer()
+        probes = [(ref, slaves[_split(ref)[0]], _split(ref)[1]) for ref in variables]
+        rows = [[s.get(var) for _, s, var in probes]]
+        for k in range(n):
+            for s in slaves.values():
+                s.fmu.doStep(k * step, step)
+            transfer()
+            rows.append([s.get(var) for _, s, var in probes])
+    finally:
+        for s in slaves.values():
+            s.free()
+    table = np.array(rows, dtype=float).reshape(n + 1, len(variables))
+    out = {ref: table[:, i] for i, ref in enumerate(variables)}
+    out["time"] = np.arange(n + 1) * step
+    return out
+
+
+# -------------------------------------------------------------------------------- ecos
+class EcosError(RuntimeError):
+    """ecos failed: the message holds its exit status and the end of its output."""
+
+
+@dataclass(frozen=True)
+class EcosRun:
+    """One ecos run: its CSV, the parsed columns, and how it was started."""
+
+    csv_path: Path | None
+    results: dict[str, np.ndarray]
+    command: list[str]
+    env: dict[str, str]
+    output: str
+
+
+def libpython_path() -> Path | None:
+    """The shared libpython of this interpreter (LIBDIR/INSTSONAME), or None if static."""
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    if not libdir or not soname:
+        return None
+    path = Path(libdir) / soname
+    return path if path.exists() and ".so" in path.name else None
+
+
+def ecos_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment in which a non-Python host can run our pythonfmu FMUs.
+
+    pythonfmu's binary does not link libpython (it uses the host's), so a C/C++ host needs
+    it preloaded; the embedded interpreter then finds its prefix, hence numpy, through the
+    first `python` on PATH (a venv's pyvenv.cfg is read); a PYTHONHOME pointing at a venv
+    breaks that, so it is dropped.
+    """
+    env = dict(os.environ if base is None else base)
+    lib = libpython_path()
+    if lib is None:
+        raise EcosError("this Python has no shared libpython (built without "
+                        "--enable-shared): a non-Python host cannot embed it")
+    env["LD_PRELOAD"] = os.pathsep.join(x for x in (str(lib), env.get("LD_PRELOAD", "")) if x)
+    env["PATH"] = os.pathsep.join(
+        x for x in (str(Path(sys.executable).parent), env.get("PATH", "")) if x)
+    home = env.get("PYTHONHOME")
+    if home and (Path(home) / "pyvenv.cfg").exists():
+        del env["PYTHONHOME"]
+    return env
+
+
+def ecos_binary() -> Path:
+    """ecospy's `ecos` executable; a copy with the execute bit when the wheel lost it."""
+    import ecospy
+
+    packaged = Path(ecospy.__file__).resolve().parent / "binaries" / "ecos"
+    if not packaged.exists():
+        raise EcosError(f"ecospy has no ecos binary at {packaged}")
+    if os.access(packaged, os.X_OK):
+        return packaged
+    # pip installs the wheel's binaries without the execute bit; do not touch
+    # site-packages: run a private copy instead
+    cache = Path(tempfile.gettempdir()) / f"supercav-ecos-{os.getuid()}"
+    cache.mkdir(exist_ok=True)
+    copy = cache / "ecos"
+    if not copy.exists() or copy.stat().st_size != packaged.stat().st_size \
+            or copy.stat().st_mtime < packaged.stat().st_mtime:
+        partial = cache / f"ecos.{os.getpid()}.partial"
+        shutil.copy2(packaged, partial)
+        partial.chmod(partial.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+        os.replace(partial, copy)
+    return copy
+
+
+def ecos_unavailable_reason() -> str | None:
+    """Why `run_in_ecos` cannot work here, or None."""
+    if not sys.platform.startswith("linux"):
+        return "the ecos cross-tool run is set up for Linux only"
+    try:
+        import ecospy  # noqa: F401
+    except ImportError:
+        return "ecospy is not installed (pip install ecospy==0.7.2)"
+    try:
+        ctypes.CDLL("libtbb.so.12")
+    except OSError:
+        return "ecos needs Intel TBB: apt-get install -y libtbb12"
+    if libpython_path() is None:
+        return "this Python has no shared libpython for a non-Python host to preload"
+    return None
+
+
+def run_in_ecos(path: Path, stop: float, step: float, parameter_set: str | None = None,
+                workdir: Path | None = None, timeout: float = 300.0) -> EcosRun:
+    """Run an FMU or SSP in the `ecos` command line (a C++ process) from t = 0 to `stop`.
+
+    Results are keyed "instance.variable" as ecos names them (a lone FMU's instance is
+    "instance"), plus "time" and "iterations". ecos writes values with "%f", i.e. 6
+    decimals: compare with an absolute tolerance of 1e-6. Without `workdir` ecos runs in
+    a temporary folder that is removed afterwards (`csv_path` is then None).
+    """
+    n = _steps(0.0, stop, step)
+    if n < 10:
+        # ecos's progress report divides by (number of steps / 10), whatever the log
+        # level: it dies of SIGFPE below 10 steps (measured with ecospy 0.7.2)
+        raise ValueError(f"ecos needs at least 10 steps, got {n}")
+    reason = ecos_unavailable_reason()
+    if reason:
+        raise EcosError(reason)
+    cwd = Path(tempfile.mkdtemp(prefix="supercav_ecos_")) if workdir is None else Path(workdir)
+    cwd.mkdir(parents=True, exist_ok=True)
+    # ecos accumulates time (t += h) and stops short of `stop` when the sum falls below
+    # it (1.0 s in 0.01 s steps gives 99 steps): ask for half a step more
+    command = [str(ecos_binary()), "simulate", "--path", str(Path(path).resolve()),
+               "--stopTime", repr(stop + 0.5 * step), "--stepSize", repr(float(step)),
+               "-l", "warn"]  # no progress lines
+    if parameter_set:
+        command += ["--parameterSet", parameter_set]
+    env = ecos_environment()
+    try:
+        proc = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True,
+                              timeout=timeout, errors="replace")
+        output = (proc.stdout + proc.stderr).strip()
+        if proc.returncode != 0:
+            how = (f"killed by signal {-proc.returncode}" if proc.returncode < 0
+                   else f"exit status {proc.returncode}")
+            raise EcosError(f"ecos {how}: {output[-800:] or 'no output'}")
+        found = sorted(cwd.glob("*.csv"))
+        if len(found) != 1:
+            raise EcosError(f"ecos wrote {len(found)} CSV files in {cwd}: {output[-800:]}")
+        results = read_ecos_csv(found[0])
+    finally:
+        if workdir is None:
+            shutil.rmtree(cwd, ignore_errors=True)
+    if len(results["time"]) != n + 1:
+        raise EcosError(f"ecos gave {len(results['time']) - 1} steps instead of {n}")
+    return EcosRun(found[0] if workdir is not None else None, results, command, env, output)
+
+
+def read_ecos_csv(path: Path) -> dict[str, np.ndarray]:
+    """ecos's CSV ("iterations, time, inst::var[REAL], ...") as arrays by "inst.var"."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f, skipinitialspace=True))
+    header, data = rows[0], [r for r in rows[1:] if r]
+    out: dict[str, np.ndarray] = {}
+    for i, name in enumerate(header):
+        name = name.strip()
+        key = name.split("[")[0].replace("::", ".", 1)
+        column = [r[i] for r in data]
+        try:
+            out[key] = np.array([float(x) for x in column])
+        except ValueError:  # a String column
+            out[key] = np.array(column, dtype=object)
+    return out
+
+
+# ----------------------------------------------------------------------------- fmutool
+def fmutool_check(fmu_path: Path) -> list[str]:
+    """fmu-manipulation-toolbox's checks (`fmutool -input X -check`): the error messages."""
+    from fmu_manipulation_toolbox.checker import get_checkers
+    from fmu_manipulation_toolbox.operations import FMU
+
+    errors: list[str] = []
+
+    class Collector(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            errors.append(record.getMessage())
+
+    logger = logging.getLogger("fmu_manipulation_toolbox")
+    handler = Collector(level=logging.ERROR)
+    logger.addHandler(handler)
+    try:
+        fmu = FMU(str(fmu_path))
+        with fmu:
+            for checker in get_checkers():
+                fmu.apply_operation(checker(), None)
+    except Exception as err:  # an unreadable FMU is a failed check, not a crash
+        errors.append(f"fmutool could not check {fmu_path}: {err}")
+    finally:
+        logger.removeHandler(handler)
+    return errors

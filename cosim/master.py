@@ -1,0 +1,491 @@
+"""The co-simulation master: fixed-step Gauss-Seidel or Jacobi over FMI 2.0 slaves.
+
+All values that move between FMUs live in one flat float64 buffer: every needed output of
+every component, every signal, and the constant inputs that are recorded have a slot. Per
+component the plan holds, built once: the input value references, the buffer slots they
+come from (one `ndarray.take` gathers them into a ctypes-shared array), and the output value
+references with a ctypes array that *is* the component's slice of the buffer, so that
+`fmi2GetReal` writes straight into it. The macro step then makes one set, one step and one
+get per FMU, through FMPy's ctypes functions with arrays prepared once: no dictionaries, no
+allocation, no Python-level FMI wrappers in the loop.
+
+Time is `start + k*h` at every macro step, never an accumulated sum. A component with step
+multiple m steps at every m-th macro step, over m*h (the last one cut at the stop time).
+Gauss-Seidel steps the components in the declared order, each reading the newest outputs;
+Jacobi sets every input from the previous macro step's outputs, then steps all, then reads
+all.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+
+from .results import Result
+from .slave import Slave, initialize, open_slave
+from .system import System, load_system, split_name, start_value
+
+_CHUNK = 2048  # macro steps per block of precomputed signal values / progress update
+_STATUS_LABEL = {2: "discard", 3: "error", 4: "error"}
+
+
+class _StepFailure(Exception):
+    def __init__(self, index: int, function: str, status: int, k: int) -> None:
+        super().__init__(function, status)
+        self.index, self.function, self.status, self.k = index, function, status, k
+        self.row = 0
+
+
+class _Interrupted(Exception):
+    def __init__(self, k: int) -> None:
+        super().__init__(k)
+        self.k = k
+        self.row = 0
+
+
+@dataclass
+class _Failure:
+    status: str
+    component: str | None
+    message: str
+
+
+def _as_type(kind: str, value: Any) -> Any:
+    if kind == "Real":
+        return float(value)
+    if kind in ("Integer", "Enumeration"):
+        return int(round(float(value)))
+    if kind == "Boolean":
+        return bool(value) if isinstance(value, bool) else float(value) != 0.0
+    return value
+
+
+class _Layout:
+    """Slots of the flat buffer and what every recorded name reads."""
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        sources = {c.source for c in system.connections}
+        recorded = set(system.record)
+        self.outputs: dict[str, list[str]] = {}  # comp -> needed output names, by type order
+        self.slot: dict[str, int] = {}
+        n = 0
+        for name in system.order:
+            comp = system.components[name]
+            needed = [v for v in comp.description.modelVariables if v.causality == "output"
+                      and v.type in ("Real", "Integer", "Enumeration", "Boolean")
+                      and (f"{name}.{v.name}" in sources or f"{name}.{v.name}" in recorded)]
+            # Reals first, so the Real slots of a component are one contiguous slice
+            needed.sort(key=lambda v: v.type != "Real")
+            self.outputs[name] = [v.name for v in needed]
+            for v in needed:
+                self.slot[f"{name}.{v.name}"] = n
+                n += 1
+        self.varying = [s for s in system.signals.values() if not s.is_constant]
+        self.constant = [s for s in system.signals.values() if s.is_constant]
+        self.sig_lo = n
+        for s in self.varying:
+            self.slot[s.name] = n
+            n += 1
+        self.sig_hi = n
+        for s in self.constant:
+            self.slot[s.name] = n
+            n += 1
+        self.constants: dict[int, float] = {}
+        for rec in system.record:
+            if rec in self.slot:
+                continue
+            driver = system.driver_of(rec)
+            if driver is not None:
+                self.slot[rec] = self.slot[driver[1]]
+                continue
+            # an undriven input (or a parameter) holds its start value the whole run
+            value = system.start_value(rec)
+            self.slot[rec] = n
+            self.constants[n] = float(value) if value is not None else math.nan
+            n += 1
+        self.size = n
+        self.record_index = np.array([self.slot[r] for r in system.record], dtype=np.intp)
+
+
+class _Plan:
+    """Everything the loop needs for one component, in a tuple the loop unpacks."""
+
+    def __init__(self, index: int, name: str, slave: Slave, system: System, layout: _Layout,
+                 buf: np.ndarray) -> None:
+        comp = system.components[name]
+        fmu = slave.fmu
+        f = fmu._functions  # FMPy's ctypes functions, argtypes set; status checked here
+        self.name = name
+        self.index = index
+        self.handle = fmu.component
+        self.every = comp.step_multiple
+        self.dt = comp.step_multiple * system.step
+        self.slave = slave
+        variables = comp.variables
+
+        typed_in: dict[str, list[tuple[int, int]]] = {"Real": [], "Integer": [], "Boolean": []}
+        for v in comp.description.modelVariables:
+            if v.causality != "input":
+                continue
+            driver = system.driver_of(f"{name}.{v.name}")
+            if driver is None:
+                continue
+            kind = "Integer" if v.type == "Enumeration" else v.type
+            typed_in[kind].append((v.valueReference, layout.slot[driver[1]]))
+        real_in = typed_in["Real"]
+        self.n_in = len(real_in)
+        self.in_vr = (ctypes.c_uint * self.n_in)(*[vr for vr, _ in real_in])
+        self.in_np = np.zeros(self.n_in)
+        self.in_c = ((ctypes.c_double * self.n_in).from_buffer(self.in_np)
+                     if self.n_in else None)
+        self.src = np.array([slot for _, slot in real_in], dtype=np.intp)
+
+        outs = layout.outputs[name]
+        real_out = [n for n in outs if variables[n].type == "Real"]
+        self.n_out = len(real_out)
+        self.out_vr = (ctypes.c_uint * self.n_out)(
+            *[variables[n].valueReference for n in real_out])
+        lo = layout.slot[f"{name}.{real_out[0]}"] if real_out else 0
+        self.out_c = ((ctypes.c_double * self.n_out).from_buffer(buf, lo * 8)
+                      if self.n_out else None)
+
+        self.set_real, self.do_step, self.get_real = (
+            f["fmi2SetReal"], f["fmi2DoStep"], f["fmi2GetReal"])
+        self.extra_in = self._extra_in(typed_in, f, buf, index)
+        other_out = [n for n in outs if variables[n].type != "Real"]
+        self.extra_out = self._extra_out(other_out, variables, name, layout, f, buf, index)
+
+    def _extra_in(self, typed_in: dict[str, list[tuple[int, int]]], f: dict[str, Any],
+                  buf: np.ndarray, index: int) -> Any:
+        groups = []
+        for kind in ("Integer", "Boolean"):
+            pairs = typed_in[kind]
+            if not pairs:
+                continue
+            n = len(pairs)
+            arr = np.zeros(n, dtype=np.int32)
+            groups.append((f[f"fmi2Set{kind}"], f"fmi2Set{kind}", kind == "Boolean",
+                           (ctypes.c_uint * n)(*[vr for vr, _ in pairs]), n,
+                           np.array([s for _, s in pairs], dtype=np.intp), np.zeros(n), arr,
+                           (ctypes.c_int * n).from_buffer(arr)))
+        if not groups:
+            return None
+        handle, take = self.handle, buf.take
+
+        def extra_in(k: int) -> None:
+            for fn, fname, boolean, vr, n, src, tmp, arr, arr_c in groups:
+                take(src, None, tmp, "clip")
+                if boolean:
+                    arr[:] = tmp != 0.0
+                else:
+                    arr[:] = np.rint(tmp)
+                status = fn(handle, vr, n, arr_c)
+                if status > 1:
+                    raise _StepFailure(index, fname, status, k)
+        return extra_in
+
+    def _extra_out(self, names: list[str], variables: dict[str, Any], comp: str,
+                   layout: _Layout, f: dict[str, Any], buf: np.ndarray, index: int) -> Any:
+        groups = []
+        for kind in ("Integer", "Boolean"):
+            chosen = [n for n in names if (variables[n].type == "Enumeration" and kind ==
+                                           "Integer") or variables[n].type == kind]
+            if not chosen:
+                continue
+            n = len(chosen)
+            arr = np.zeros(n, dtype=np.int32)
+            slots = np.array([layout.slot[f"{comp}.{x}"] for x in chosen], dtype=np.intp)
+            groups.append((f[f"fmi2Get{kind}"], f"fmi2Get{kind}",
+                           (ctypes.c_uint * n)(*[variables[x].valueReference for x in chosen]),
+                           n, arr, (ctypes.c_int * n).from_buffer(arr), slots))
+        if not groups:
+            return None
+        handle = self.handle
+
+        def extra_out(k: int) -> None:
+            for fn, fname, vr, n, arr, arr_c, slots in groups:
+                status = fn(handle, vr, n, arr_c)
+                if status > 1:
+                    raise _StepFailure(index, fname, status, k)
+                buf[slots] = arr
+        return extra_out
+
+    def row(self) -> tuple:
+        return (self.index, self.every, self.dt, self.handle, self.set_real, self.do_step,
+                self.get_real, self.src, self.in_np, self.in_vr, self.n_in, self.in_c,
+                self.out_vr, self.n_out, self.out_c, self.extra_in, self.extra_out)
+
+    def read_outputs(self, k: int) -> None:
+        if self.n_out:
+            status = self.get_real(self.handle, self.out_vr, self.n_out, self.out_c)
+            if status > 1:
+                raise _StepFailure(self.index, "fmi2GetReal", status, k)
+        if self.extra_out is not None:
+            self.extra_out(k)
+
+
+# ---------------------------------------------------------------------------- loops
+def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
+                       start: float, h: float, sig_lo: int, sig_hi: int,
+                       sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
+                       rec_every: int, row: int) -> int:
+    take = buf.take
+    k = k0
+    try:
+        for k in range(k0, k1):
+            t = start + k * h
+            for (ci, every, dt, handle, set_real, do_step, get_real, src, in_np, in_vr,
+                 n_in, in_c, out_vr, n_out, out_c, extra_in, extra_out) in rows:
+                if every != 1:
+                    if k % every:
+                        continue
+                    if k + every > n:
+                        dt = (n - k) * h
+                if n_in:
+                    take(src, None, in_np, "clip")
+                    status = set_real(handle, in_vr, n_in, in_c)
+                    if status > 1:
+                        raise _StepFailure(ci, "fmi2SetReal", status, k)
+                if extra_in is not None:
+                    extra_in(k)
+                status = do_step(handle, t, dt, 1)
+                if status > 1:
+                    raise _StepFailure(ci, "fmi2DoStep", status, k)
+                if n_out:
+                    status = get_real(handle, out_vr, n_out, out_c)
+                    if status > 1:
+                        raise _StepFailure(ci, "fmi2GetReal", status, k)
+                if extra_out is not None:
+                    extra_out(k)
+            if sig_block is not None:
+                buf[sig_lo:sig_hi] = sig_block[k - k0]
+            if (k + 1) % rec_every == 0:
+                take(rec_index, None, rec[row], "clip")
+                row += 1
+    except _StepFailure as failure:
+        failure.row = row
+        raise
+    except KeyboardInterrupt:
+        interrupted = _Interrupted(k)
+        interrupted.row = row
+        raise interrupted from None
+    return row
+
+
+def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
+                 start: float, h: float, sig_lo: int, sig_hi: int,
+                 sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
+                 rec_every: int, row: int) -> int:
+    take = buf.take
+    k = k0
+    try:
+        for k in range(k0, k1):
+            t = start + k * h
+            # every input from the previous macro step's outputs: set all before any get
+            for (ci, every, _dt, handle, set_real, _ds, _gr, src, in_np, in_vr, n_in, in_c,
+                 _ov, _no, _oc, extra_in, _xo) in rows:
+                if every != 1 and k % every:
+                    continue
+                if n_in:
+                    take(src, None, in_np, "clip")
+                    status = set_real(handle, in_vr, n_in, in_c)
+                    if status > 1:
+                        raise _StepFailure(ci, "fmi2SetReal", status, k)
+                if extra_in is not None:
+                    extra_in(k)
+            for (ci, every, dt, handle, _sr, do_step, _gr, _s, _i, _v, _n, _c, _ov, _no, _oc,
+                 _xi, _xo) in rows:
+                if every != 1:
+                    if k % every:
+                        continue
+                    if k + every > n:
+                        dt = (n - k) * h
+                status = do_step(handle, t, dt, 1)
+                if status > 1:
+                    raise _StepFailure(ci, "fmi2DoStep", status, k)
+            for (ci, every, _dt, handle, _sr, _ds, get_real, _s, _i, _v, _n, _c, out_vr,
+                 n_out, out_c, _xi, extra_out) in rows:
+                if every != 1 and k % every:
+                    continue
+                if n_out:
+                    status = get_real(handle, out_vr, n_out, out_c)
+                    if status > 1:
+                        raise _StepFailure(ci, "fmi2GetReal", status, k)
+                if extra_out is not None:
+                    extra_out(k)
+            if sig_block is not None:
+                buf[sig_lo:sig_hi] = sig_block[k - k0]
+            if (k + 1) % rec_every == 0:
+                take(rec_index, None, rec[row], "clip")
+                row += 1
+    except _StepFailure as failure:
+        failure.row = row
+        raise
+    except KeyboardInterrupt:
+        interrupted = _Interrupted(k)
+        interrupted.row = row
+        raise interrupted from None
+    return row
+
+
+# ---------------------------------------------------------------------------- simulate
+def _format_time(t: float) -> str:
+    return f"{t:.10g}"
+
+
+def simulate(system: System | str | Path, *, progress: bool | None = None,
+             **load_kwargs: Any) -> Result:
+    """Run a system (or load one first with `load_system(system, **load_kwargs)`).
+
+    Never raises for a failure of an FMU: the run stops, every FMU is terminated and freed,
+    and the Result holds the samples up to the failure with `status` "discard at t=..." or
+    "error at t=...", the failing component and its logged message. `progress` shows a
+    progress bar (default: when stderr is a terminal).
+    """
+    if not isinstance(system, System):
+        system = load_system(system, **load_kwargs)
+    elif load_kwargs:
+        raise TypeError("load options apply to a system file, not to a loaded System")
+    if progress is None:
+        progress = sys.stderr.isatty()
+
+    n, h, start = system.n_steps, system.step, system.start_time
+    rec_every = system.output_every
+    layout = _Layout(system)
+    buf = np.zeros(layout.size)
+    for slot, value in layout.constants.items():
+        buf[slot] = value
+    for s in layout.constant:
+        buf[layout.slot[s.name]] = s.value_at(start)
+    for s in layout.varying:
+        buf[layout.slot[s.name]] = s.value_at(start)
+    n_rows = n // rec_every + 1
+    rec = np.full((n_rows, len(system.record)), np.nan)
+    row = 0
+    failure: _Failure | None = None
+    slaves: dict[str, Slave] = {}
+    plans: list[_Plan] = []
+    clock = _time.perf_counter()
+    try:
+        for name in system.order:
+            try:
+                slaves[name] = open_slave(system.components[name].fmu, instance_name=name)
+            except Exception as err:  # FMPy raises plain exceptions for a bad binary
+                failure = _Failure(f"error at t={_format_time(start)}", name,
+                                   f"could not instantiate {system.components[name].fmu.name}"
+                                   f": {err}")
+                break
+        if failure is None:
+            for index, name in enumerate(system.order):
+                plans.append(_Plan(index, name, slaves[name], system, layout, buf))
+            failure = _initialize(system, slaves, plans, layout, buf)
+        if failure is None:
+            rec_index = layout.record_index
+            buf.take(rec_index, None, rec[0], "clip")
+            row = 1
+            rows = [p.row() for p in plans]
+            loop = _loop_jacobi if system.algorithm == "jacobi" else _loop_gauss_seidel
+            bar = _progress_bar(progress, n, system.name)
+            try:
+                for k0 in range(0, n, _CHUNK):
+                    k1 = min(n, k0 + _CHUNK)
+                    block = None
+                    if layout.varying:
+                        times = start + np.arange(k0 + 1, k1 + 1) * h
+                        block = np.column_stack([s.evaluate(times) for s in layout.varying])
+                    row = loop(rows, buf, k0, k1, n, start, h, layout.sig_lo, layout.sig_hi,
+                               block, rec, rec_index, rec_every, row)
+                    if bar is not None:
+                        bar.update(k1 - k0)
+            finally:
+                if bar is not None:
+                    bar.close()
+    except _StepFailure as err:
+        row = err.row
+        name = system.order[err.index]
+        t = start + err.k * h
+        label = _STATUS_LABEL.get(err.status, "error")
+        message = slaves[name].last_error() or f"{err.function} returned status {err.status}"
+        failure = _Failure(f"{label} at t={_format_time(t)}", name, message)
+    except _Interrupted as err:
+        row = err.row
+        failure = _Failure(f"interrupted at t={_format_time(start + err.k * h)}", None,
+                           "interrupted by the user")
+    finally:
+        for slave in slaves.values():
+            try:
+                slave.free()
+            except Exception:  # one FMU failing to free must not keep the others alive
+                pass
+    wall = _time.perf_counter() - clock
+
+    times = start + (np.arange(row) * rec_every) * h
+    values = {name: np.ascontiguousarray(rec[:row, j]) for j, name in enumerate(system.record)}
+    units = {name: system.unit_of(name) for name in system.record}
+    return Result(time=times, values=values, units=units,
+                  status="ok" if failure is None else failure.status,
+                  message="" if failure is None else failure.message,
+                  failed_component=None if failure is None else failure.component,
+                  name=system.name, roles=dict(system.roles),
+                  metric_options=dict(system.metric_options), wall_time=wall,
+                  steps=n if failure is None else None)
+
+
+def _progress_bar(enabled: bool, total: int, name: str) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", desc=name, file=sys.stderr, mininterval=0.5,
+                leave=False)
+
+
+def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
+                layout: _Layout, buf: np.ndarray) -> _Failure | None:
+    """Initialise in the declared order, each FMU seeing what the earlier ones computed.
+
+    An input driven by a component initialised later (a loop) keeps its start value during
+    initialisation: our FMUs compute their outputs only when initialisation ends.
+    """
+    start = system.start_time
+    done: set[str] = set()
+    for plan in plans:
+        name = plan.name
+        comp = system.components[name]
+        slave = slaves[name]
+        values = dict(comp.parameters)
+        for v in comp.description.modelVariables:
+            if v.causality != "input":
+                continue
+            driver = system.driver_of(f"{name}.{v.name}")
+            if driver is None:
+                continue
+            kind, source = driver
+            if kind == "signal" or split_name(source)[0] in done:
+                values[v.name] = _as_type(v.type, buf[layout.slot[source]])
+            elif v.name not in values and start_value(v) is not None:
+                values[v.name] = start_value(v)
+        t_label = f"error at t={_format_time(start)}"
+        try:
+            initialize(slave, start_time=start, stop_time=system.stop_time, values=values)
+        except FMICallException as err:
+            return _Failure(t_label, name, slave.last_error() or str(err))
+        bad = [text for status, text in slave.messages if status in ("error", "fatal")]
+        if bad:
+            return _Failure(t_label, name, bad[-1])
+        try:
+            plan.read_outputs(0)
+        except _StepFailure as err:
+            return _Failure(t_label, name,
+                            slave.last_error() or f"{err.function} returned {err.status}")
+        done.add(name)
+    return None

@@ -1,0 +1,210 @@
+"""The paper's panels as PNGs: depth, attitude, cavity, planing (whatever is recorded).
+
+Which variable goes in which panel comes from the roles of the system's `[metrics]` table
+(see cosim.metrics.ROLES) or, for a bare CSV, from the names (`guess_roles`). Deciding the
+figures (`plan_figures`, pure) is kept apart from drawing them (`render`, matplotlib's Agg
+canvas, no pyplot state, so it runs headless and leaves the caller's backend alone).
+Columns that fill no role are plotted one subplot each when no role is found at all.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .files import atomic_write
+
+MAX_SUBPLOTS = 8
+MAX_GENERIC_COLUMNS = 64
+_ANGLE_ROLES = ("pitch", "pitch_ref", "rudder")
+
+
+@dataclass(frozen=True)
+class Line:
+    label: str
+    name: str | None = None        # recorded variable, or None for a constant
+    constant: float | None = None
+    dashed: bool = False
+
+
+@dataclass(frozen=True)
+class Panel:
+    title: str
+    ylabel: str
+    lines: tuple[Line, ...]
+    scale: float = 1.0             # rad -> deg for the angle panels
+
+
+@dataclass(frozen=True)
+class FigurePlan:
+    filename: str
+    title: str
+    panels: tuple[Panel, ...]
+
+
+# figure file -> (title, panels: (title, y label, unit, [(role, label, dashed)]))
+GROUPS: tuple[tuple[str, str, tuple[tuple[str, str, str, tuple[tuple[str, str, bool], ...]],
+                                    ...]], ...] = (
+    ("depth.png", "Depth", (
+        ("Depth vs command", "depth", "m", (("depth", "depth", False),
+                                            ("depth_ref", "command", True))),)),
+    ("attitude.png", "Attitude", (
+        ("Pitch angle and command", "pitch angle", "rad", (("pitch", "theta", False),
+                                                           ("pitch_ref", "command", True))),
+        ("Horizontal rudder", "rudder angle", "rad", (("rudder", "delta_h", False),)))),
+    ("cavity.png", "Cavity", (
+        ("Cavity length vs reference", "cavity length", "m",
+         (("cavity_length", "length", False), ("cavity_length_ref", "reference", True))),
+        ("Ventilation", "mass flow", "kg/s", (("mass_flow", "injected air", False),)))),
+    ("planing.png", "Planing", (
+        ("Planing normal force", "force", "N", (("planing_force", "", False),)),
+        ("Planing moment", "moment", "N.m", (("planing_moment", "", False),)))),
+)
+
+# role -> name suffixes to look for in a CSV without roles, best first
+GUESSES: dict[str, tuple[str, ...]] = {
+    "depth": ("vehicle.depth", "depth"),
+    "depth_ref": ("depth.depth_ref", "depth_ref", "depth_command"),
+    "pitch": ("vehicle.attitude.theta", "attitude.theta"),
+    "pitch_ref": ("pitch.theta_ref", "theta_ref"),
+    "rudder": ("vehicle.delta_h", "delta_h"),
+    "cavity_length": ("cavity.cavity.length", "cavity.length"),
+    "cavity_length_ref": ("ventilation.cavity.length_ref", "cavity.length_ref"),
+    "mass_flow": ("cavity.ventilation.mass_flow", "ventilation.mass_flow"),
+}
+LIST_GUESSES: dict[str, tuple[str, ...]] = {
+    "planing_force": ("planing.force.y", "planing.force.z"),
+    "planing_moment": ("planing.moment.y", "planing.moment.z"),
+}
+
+
+def _find(names: Sequence[str], suffix: str) -> str | None:
+    for n in names:
+        if n == suffix:
+            return n
+    for n in names:
+        if n.endswith("." + suffix):
+            return n
+    return None
+
+
+def guess_roles(names: Sequence[str]) -> dict[str, Any]:
+    """Roles from variable names alone (the scenarios' names, or any '...suffix')."""
+    roles: dict[str, Any] = {}
+    for role, suffixes in GUESSES.items():
+        for suffix in suffixes:
+            found = _find(names, suffix)
+            if found is not None:
+                roles[role] = found
+                break
+    for role, suffixes in LIST_GUESSES.items():
+        found = [n for n in (_find(names, s) for s in suffixes) if n is not None]
+        if found:
+            roles[role] = found
+    return roles
+
+
+def plan_figures(names: Sequence[str], roles: dict[str, Any],
+                 units: dict[str, str] | None = None) -> list[FigurePlan]:
+    """The figures to draw for these recorded names: role panels, else one per column."""
+    units = units or {}
+    present = set(names)
+    figures: list[FigurePlan] = []
+    for filename, title, panel_specs in GROUPS:
+        panels: list[Panel] = []
+        for panel_title, quantity, unit, line_specs in panel_specs:
+            lines: list[Line] = []
+            for i, (role, label, dashed) in enumerate(line_specs):
+                value = roles.get(role)
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    if i > 0:  # a number only makes sense as a reference line
+                        lines.append(Line(label=label, constant=float(value), dashed=True))
+                    continue
+                for n in ([value] if isinstance(value, str) else value or []):
+                    if n in present:
+                        lines.append(Line(label=label or n, name=n, dashed=dashed))
+                if i == 0 and not lines:
+                    break  # no primary signal: no panel
+            if not lines or lines[0].name is None:
+                continue
+            scale, shown_unit = 1.0, unit
+            if unit == "rad" and all(units.get(x.name, "rad") in ("rad", "")
+                                     for x in lines if x.name):
+                scale, shown_unit = 180.0 / math.pi, "deg"
+            panels.append(Panel(title=panel_title, ylabel=f"{quantity} [{shown_unit}]",
+                                lines=tuple(lines), scale=scale))
+        if panels:
+            figures.append(FigurePlan(filename=filename, title=title, panels=tuple(panels)))
+    if figures:
+        return figures
+    return generic_figures(names, units)
+
+
+def generic_figures(names: Sequence[str], units: dict[str, str] | None = None
+                    ) -> list[FigurePlan]:
+    """One subplot per column, MAX_SUBPLOTS per figure: signals.png, signals_2.png, ..."""
+    units = units or {}
+    chosen = list(names)[:MAX_GENERIC_COLUMNS]
+    figures = []
+    for page, first in enumerate(range(0, len(chosen), MAX_SUBPLOTS)):
+        panels = tuple(
+            Panel(title=n, ylabel=f"[{units[n]}]" if units.get(n) else "",
+                  lines=(Line(label=n, name=n),))
+            for n in chosen[first:first + MAX_SUBPLOTS])
+        filename = "signals.png" if page == 0 else f"signals_{page + 1}.png"
+        figures.append(FigurePlan(filename=filename, title="Signals", panels=panels))
+    return figures
+
+
+def render(plan: FigurePlan | Sequence[Panel], time: np.ndarray,
+           get: Callable[[str], np.ndarray], path: str | Path, title: str = "") -> Path:
+    """Draw the panels (stacked, shared time axis) into a PNG at `path`."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    panels = plan.panels if isinstance(plan, FigurePlan) else tuple(plan)
+    fig = Figure(figsize=(8.0, 2.3 * len(panels) + 0.8), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, panel in zip(axes, panels, strict=True):
+        for line in panel.lines:
+            style = "--" if line.dashed else "-"
+            if line.name is not None:
+                ax.plot(time, np.asarray(get(line.name), float) * panel.scale, style,
+                        label=line.label, linewidth=1.2)
+            elif line.constant is not None:
+                ax.axhline(line.constant * panel.scale, linestyle=style, color="0.4",
+                           label=line.label, linewidth=1.0)
+        ax.set_title(panel.title, fontsize=10)
+        ax.set_ylabel(panel.ylabel)
+        ax.grid(True, alpha=0.3)
+        if len(panel.lines) > 1:
+            ax.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110),
+                        binary=True)
+
+
+def plot_result(result: Any, path_or_dir: str | Path, title: str | None = None) -> list[Path]:
+    """Plot a Result: a folder gets one PNG per figure, a `.png` path gets one figure."""
+    names = list(result.values)
+    roles = {**guess_roles(names), **result.roles}
+    figures = plan_figures(names, roles, result.units)
+    if title is None:
+        title = result.name if result.ok else f"{result.name}: {result.status}"
+    dest = Path(path_or_dir)
+    if not figures:
+        return []
+    if dest.suffix.lower() == ".png":
+        panels = [p for f in figures for p in f.panels]
+        return [render(panels, result.time, result.__getitem__, dest, title)]
+    dest.mkdir(parents=True, exist_ok=True)
+    return [render(f, result.time, result.__getitem__, dest / f.filename,
+                   f"{title} - {f.title}" if title else f.title) for f in figures]

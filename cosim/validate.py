@@ -1,0 +1,955 @@
+"""Compliance checks for FMI 2.0 co-simulation FMUs, ours or third-party.
+
+`check_fmu(path)` runs every check of `CHECKS` on one FMU and returns `CheckResult`s;
+`validate_paths(paths)` prints them as a table and returns the number of problems.
+Everything is derived from the model description (inputs, parameters, outputs, declared
+min/max, capability flags), so the checks work on any FMI 2.0 co-simulation FMU.
+
+The checks that call into the FMU's binary run in child processes (`python -c`): an FMU
+that crashes or hangs the host is then reported as a failed check with the signal
+instead of taking the validator down, and a crash costs only the check that was running
+(the remaining ones are rerun in a fresh child).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+CHECKS: dict[str, str] = {
+    "validate": "fmpy.validation.validate_fmu reports no problem",
+    "sequence": "instantiate, setupExperiment, initialise, doStep loop, reset, identical rerun, "
+                "terminate, freeInstance",
+    "instances": "two instances in one process are independent",
+    "memory": "repeated instantiate/free cycles: bounded resident-memory growth",
+    "state": "get/set and serialize/deserialize FMU state restore the run (same instance)",
+    "state-new-instance": "a serialized FMU state restores the run in a new instance",
+    "parameters": "setting a fixed or constant parameter after initialisation is refused",
+    "bad-inputs": "NaN and out-of-range inputs give discard/error with a message; the FMU "
+                  "recovers from a discard",
+    "init-outputs": "outputs read in initialization mode (as libcosim and ecos do to propagate "
+                    "initial values) equal those after exitInitializationMode",
+}
+"""Check name -> what it verifies, in the order they are reported."""
+
+# Child-process groups: the risky checks (memory, bad inputs) get a process each; the
+# groups run concurrently, one process per group.
+_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("sequence", "instances", "state", "state-new-instance", "parameters", "init-outputs"),
+    ("memory",),
+    ("bad-inputs",),
+)
+_PROJECT_ROOT = Path(__file__).resolve().parents[1]
+_CHILD_CODE = ("import sys; from cosim.validate import _child_main; "
+               "sys.exit(_child_main(sys.argv[1]))")
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """One check on one FMU: `result` is "pass", "fail" or "skipped"."""
+
+    fmu: str
+    check: str
+    result: str
+    detail: str
+
+    @property
+    def ok(self) -> bool:
+        return self.result != "fail"
+
+
+@dataclass(frozen=True)
+class CheckOptions:
+    """Run lengths and bounds; the defaults are those of `supercav validate`."""
+
+    steps: int = 50
+    step_size: float | None = None
+    """Communication step, s; None: the default experiment's step, else 1e-3 s."""
+    memory_cycles: int = 50
+    memory_warmup: int = 5
+    memory_limit_mb: float = 20.0
+    timeout: float = 300.0
+    """Per child process, s; a hung FMU fails the check that was running."""
+
+
+# ---------------------------------------------------------------------------- interface
+@dataclass(frozen=True)
+class Port:
+    """One scalar variable of the model description, with parsed start/min/max."""
+
+    name: str
+    vr: int
+    type: str
+    causality: str
+    variability: str
+    start: Any
+    min: float | None
+    max: float | None
+
+
+def _parse(kind: str, text: Any) -> Any:
+    if text is None:
+        return None
+    if kind == "Real":
+        return float(text)
+    if kind in ("Integer", "Enumeration"):
+        return int(text)
+    if kind == "Boolean":
+        return str(text).lower() in ("true", "1")
+    return str(text)
+
+
+def ports_of(md: Any) -> list[Port]:
+    """The variables of an FMPy `ModelDescription` as `Port`s."""
+    ports = []
+    for v in md.modelVariables:
+        bound_kind = v.type if v.type in ("Real", "Integer", "Enumeration") else None
+        ports.append(Port(
+            name=v.name, vr=v.valueReference, type=v.type, causality=v.causality,
+            variability=v.variability, start=_parse(v.type, v.start),
+            min=_parse(bound_kind, v.min) if bound_kind else None,
+            max=_parse(bound_kind, v.max) if bound_kind else None))
+    return ports
+
+
+def _default(port: Port) -> Any:
+    """Start value, or the type's zero when the description gives none."""
+    if port.start is not None:
+        return port.start
+    return {"Real": 0.0, "Integer": 0, "Enumeration": 0, "Boolean": False}.get(port.type, "")
+
+
+def perturbed(port: Port, scale: float = 1.0) -> Any:
+    """A valid value different from the start value (within min/max), or None.
+
+    The step is `scale` times 10 % of |start| (at least 0.1) but at most 10 % of a declared
+    range, so that it stays a plausible operating point for a physical model.
+    """
+    start = _default(port)
+    lo = -math.inf if port.min is None else port.min
+    hi = math.inf if port.max is None else port.max
+    if port.type == "Real":
+        delta = max(0.1 * abs(start), 0.1)
+        if math.isfinite(hi - lo):
+            delta = min(delta, 0.1 * (hi - lo))
+        delta *= scale
+        candidates = (start + delta, start - delta)
+    elif port.type == "Integer":
+        candidates = (start + 1, start - 1)
+    elif port.type == "Boolean":
+        return not start
+    elif port.type == "String":
+        return start + "_changed"
+    else:  # enumerations: the valid items are not in the Port
+        return None
+    for value in candidates:
+        if lo <= value <= hi and value != start:
+            return value
+    return None
+
+
+def frozen_ports(ports: Iterable[Port]) -> list[Port]:
+    """Variables that must not be set after initialisation: fixed parameters, constants."""
+    return [p for p in ports if p.variability == "constant"
+            or (p.causality == "parameter" and p.variability == "fixed")]
+
+
+def bad_input_cases(ports: Iterable[Port]) -> list[tuple[Port, Any]]:
+    """(input, invalid value): NaN for every Real input, just outside declared bounds."""
+    cases: list[tuple[Port, Any]] = []
+    for p in ports:
+        if p.causality != "input" or p.type not in ("Real", "Integer"):
+            continue
+        if p.type == "Real":
+            cases.append((p, math.nan))
+        margin = 1 if p.type == "Integer" else None
+        if p.min is not None:
+            cases.append((p, p.min - (margin or max(1.0, 0.1 * abs(p.min)))))
+        if p.max is not None:
+            cases.append((p, p.max + (margin or max(1.0, 0.1 * abs(p.max)))))
+    return cases
+
+
+def not_applicable(md: Any, check: str) -> str | None:
+    """Why the FMU's own description makes `check` inapplicable, or None."""
+    cs = md.coSimulation
+    ports = ports_of(md)
+    if check == "instances" and cs.canBeInstantiatedOnlyOncePerProcess:
+        return "canBeInstantiatedOnlyOncePerProcess is true"
+    if check in ("state", "state-new-instance") and not cs.canGetAndSetFMUstate:
+        return "canGetAndSetFMUstate is false"
+    if check == "state-new-instance" and not cs.canSerializeFMUstate:
+        return "canSerializeFMUstate is false"
+    if check == "parameters" and not frozen_ports(ports):
+        return "no fixed or constant parameter"
+    if check == "bad-inputs" and not bad_input_cases(ports):
+        return "no Real input and no Integer input with min/max"
+    return None
+
+
+# ---------------------------------------------------------------------- parent side
+def check_fmu(path: str | Path, options: CheckOptions | None = None) -> list[CheckResult]:
+    """Run every check on one FMU; the FMU's binary is only ever loaded in child processes."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    path = Path(path)
+    options = options or CheckOptions()
+    name = path.name
+    if not path.is_file():
+        return [CheckResult(name, "validate", "fail", f"no FMU file at {path}")]
+    try:
+        problems = validate_fmu(str(path))
+    except Exception as err:  # a broken archive or XML is a finding, not a crash
+        problems = [f"validate_fmu raised {err!r}"]
+    results = [CheckResult(name, "validate", "fail" if problems else "pass",
+                           "; ".join(" ".join(str(p).split()) for p in problems) if problems
+                           else "no problem reported")]
+    try:
+        md = read_model_description(str(path))
+    except Exception as err:  # nothing can be called without a readable description
+        text = " ".join(str(err).split())
+        return results + [CheckResult(name, "interface", "fail",
+                                      f"model description unreadable: {text}")]
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        results.append(CheckResult(name, "interface", "fail",
+                                   f"FMI {md.fmiVersion} without FMI 2.0 co-simulation: the "
+                                   "run-time checks need an FMI 2.0 co-simulation FMU"))
+        return results
+    by_check: dict[str, CheckResult] = {}
+    to_run: list[list[str]] = []
+    for group in _GROUPS:
+        runnable = []
+        for check in group:
+            reason = not_applicable(md, check)
+            if reason:
+                by_check[check] = CheckResult(name, check, "skipped", reason)
+            else:
+                runnable.append(check)
+        if runnable:
+            to_run.append(runnable)
+    with tempfile.TemporaryDirectory(prefix="supercav_validate_") as tmp:
+        unzip = Path(tmp) / "fmu"
+        shutil.unpack_archive(str(path), str(unzip), format="zip")
+        with ThreadPoolExecutor(max_workers=max(1, len(to_run))) as pool:
+            jobs = [pool.submit(_run_isolated, path, unzip, group, options, Path(tmp) / str(i))
+                    for i, group in enumerate(to_run)]
+            for job in jobs:
+                for result in job.result():
+                    by_check[result.check] = result
+    return results + [by_check[c] for c in CHECKS if c in by_check]
+
+
+def _run_isolated(path: Path, unzip: Path, checks: list[str], options: CheckOptions,
+                  workdir: Path) -> list[CheckResult]:
+    """Run `checks` in child processes; after a crash, rerun the rest in a fresh child."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    done: dict[str, CheckResult] = {}
+    attempt = 0
+    while len(done) < len(checks):
+        remaining = [c for c in checks if c not in done]
+        attempt += 1
+        out = workdir / f"results{attempt}.jsonl"
+        job = {"fmu": str(path), "unzip": str(unzip), "checks": remaining,
+               "options": asdict(options), "out": str(out)}
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (str(_PROJECT_ROOT), env.get("PYTHONPATH", "")) if p)
+        started = time.monotonic()
+        try:
+            proc = subprocess.run([sys.executable, "-X", "faulthandler", "-c", _CHILD_CODE,
+                                   json.dumps(job)], capture_output=True, text=True, env=env,
+                                  timeout=options.timeout, errors="replace")
+            returncode: int | None = proc.returncode
+            stderr = proc.stderr
+        except subprocess.TimeoutExpired as err:  # subprocess.run has killed the child
+            returncode = None
+            stderr = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) \
+                else (err.stderr or "")
+        records = _read_records(out)
+        current, progress = None, ""
+        for rec in records:
+            if "start" in rec:
+                current, progress = rec["start"], ""
+            elif "progress" in rec:
+                progress = rec["progress"]
+            elif "check" in rec:
+                done[rec["check"]] = CheckResult(path.name, rec["check"], rec["result"],
+                                                 rec["detail"])
+                current = None
+        if len(done) == len(checks):
+            break
+        how = (f"timed out after {time.monotonic() - started:.0f} s" if returncode is None
+               else _describe_exit(returncode))
+        where = f" while testing {progress}" if progress else ""
+        if current is None:  # the child died before starting a check: do not loop
+            for check in remaining:
+                if check not in done:
+                    done[check] = CheckResult(path.name, check, "fail",
+                                              f"validator child {how}: {_tail(stderr)}")
+            break
+        done[current] = CheckResult(path.name, current, "fail",
+                                    f"host process {how}{where}; {_crash_site(stderr)}")
+    return [done[c] for c in checks]
+
+
+def _read_records(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    records = []
+    for line in path.read_text(errors="replace").splitlines():
+        try:
+            records.append(json.loads(line))
+        except ValueError:  # a line cut short by the crash
+            pass
+    return records
+
+
+def _describe_exit(returncode: int) -> str:
+    if returncode < 0:
+        try:
+            return f"was killed by {signal.Signals(-returncode).name}"
+        except ValueError:
+            return f"was killed by signal {-returncode}"
+    return f"exited with status {returncode}"
+
+
+def _tail(text: str, lines: int = 3) -> str:
+    kept = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    return " | ".join(kept[-lines:]) or "no output"
+
+
+def _crash_site(stderr: str) -> str:
+    """The innermost Python frame of faulthandler's dump, which names the FMI call."""
+    lines = stderr.splitlines()
+    for i, line in enumerate(lines):
+        if "most recent call first" in line:
+            frames = [f.strip() for f in lines[i + 1:i + 3] if f.strip()]
+            head = next((x for x in lines[:i] if x.startswith("Fatal Python error")), "")
+            return "; ".join(([head] if head else []) + frames)
+    return _tail(stderr)
+
+
+def validate_paths(paths: list[Path], out: TextIO | None = None,
+                   options: CheckOptions | None = None) -> int:
+    """Check each FMU (a folder stands for its *.fmu files), print a table, count problems.
+
+    `out` defaults to the sys.stdout of the call (not of the import, which pytest replaces).
+    """
+    out = out or sys.stdout
+    fmus: list[Path] = []
+    for p in map(Path, paths):
+        fmus.extend(sorted(p.glob("*.fmu")) if p.is_dir() else [p])
+    if not fmus:
+        print("supercav validate: no FMU to check (build them first: supercav build)", file=out)
+        return 1
+    results: list[CheckResult] = []
+    width = max(len("FMU"), *(len(f.name) for f in fmus))
+    header = f"{'FMU':{width}s}  {'check':18s}  {'result':7s}  detail"
+    print(header, file=out)
+    print("-" * len(header), file=out)
+    for fmu in fmus:
+        for r in check_fmu(fmu, options):
+            results.append(r)
+            print(f"{r.fmu:{width}s}  {r.check:18s}  {r.result:7s}  {r.detail}", file=out,
+                  flush=True)
+    problems = sum(not r.ok for r in results)
+    skipped = sum(r.result == "skipped" for r in results)
+    print(f"\n{len(fmus)} FMU(s), {len(results)} check(s): {problems} problem(s), "
+          f"{skipped} skipped", file=out)
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m cosim.validate [FMU or folder ...]` (default: build/fmus)."""
+    args = sys.argv[1:] if argv is None else argv
+    return min(validate_paths([Path(a) for a in args] or [Path("build") / "fmus"]), 255)
+
+
+# ----------------------------------------------------------------------- child side
+class CheckFailed(Exception):
+    """A check found a problem; the message is the detail."""
+
+
+class _InputsRefused(Exception):
+    """The FMU refused the perturbed inputs before any state was saved."""
+
+
+Snap = tuple[bytes, tuple[Any, ...]]
+"""Outputs at one communication point: Reals packed bit for bit, then the other types."""
+Inputs = dict[Port, Any] | Callable[[int], dict[Port, Any]]
+"""Input values held over a run, or as a function of the step index."""
+
+
+@dataclass
+class _Harness:
+    """Opens instances of one FMU and drives them; shared by every check in a child."""
+
+    fmu: Path
+    unzip: Path
+    options: CheckOptions
+    progress: Callable[[str], None]
+    md: Any = None
+    ports: list[Port] = field(default_factory=list)
+    live: list[Any] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        from fmpy import read_model_description
+
+        self.md = read_model_description(str(self.fmu))
+        self.ports = ports_of(self.md)
+        self.inputs = [p for p in self.ports if p.causality == "input"]
+        self.outputs = [p for p in self.ports if p.causality == "output"]
+        de = self.md.defaultExperiment
+        self.t0 = float(de.startTime) if de is not None and de.startTime else 0.0
+        if self.options.step_size is not None:
+            self.h = float(self.options.step_size)
+        else:
+            self.h = float(de.stepSize) if de is not None and de.stepSize else 1e-3
+        self.start_inputs = {p: _default(p) for p in self.inputs}
+
+    # instances
+    def open(self, name: str = "validator") -> Any:
+        from cosim.slave import open_slave
+
+        slave = open_slave(self.fmu, instance_name=name, unzip_dir=self.unzip)
+        self.live.append(slave)
+        return slave
+
+    def free(self, slave: Any) -> None:
+        if slave in self.live:
+            self.live.remove(slave)
+        slave.free()
+
+    def free_all(self) -> None:
+        for slave in list(self.live):
+            try:
+                self.free(slave)
+            except Exception:  # the instance is already broken: the check has failed anyway
+                pass
+
+    def last_messages(self) -> str:
+        texts = [f"{s.fmu.instanceName}: {s.last_error()}" for s in self.live if s.last_error()]
+        return "; ".join(texts)
+
+    # values
+    def set(self, slave: Any, values: dict[Port, Any]) -> None:
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for port, value in values.items():
+            kind = "Integer" if port.type == "Enumeration" else port.type
+            refs, vals = groups.setdefault(kind, ([], []))
+            refs.append(port.vr)
+            vals.append(value)
+        for kind, (refs, vals) in groups.items():
+            setter = {"Real": slave.fmu.setReal, "Integer": slave.fmu.setInteger,
+                      "Boolean": slave.fmu.setBoolean, "String": slave.fmu.setString}[kind]
+            setter(refs, [str(v) for v in vals] if kind == "String" else vals)
+
+    def get(self, slave: Any, port: Port) -> Any:
+        kind = "Integer" if port.type == "Enumeration" else port.type
+        getter = {"Real": slave.fmu.getReal, "Integer": slave.fmu.getInteger,
+                  "Boolean": slave.fmu.getBoolean, "String": slave.fmu.getString}[kind]
+        return getter([port.vr])[0]
+
+    def snap(self, slave: Any) -> Snap:
+        reals = [p.vr for p in self.outputs if p.type == "Real"]
+        values = slave.fmu.getReal(reals) if reals else []
+        others: list[Any] = []
+        for kind, getter in (("Integer", slave.fmu.getInteger),
+                             ("Enumeration", slave.fmu.getInteger),
+                             ("Boolean", slave.fmu.getBoolean),
+                             ("String", slave.fmu.getString)):
+            refs = [p.vr for p in self.outputs if p.type == kind]
+            if refs:
+                others.extend(getter(refs))
+        return struct.pack(f"<{len(values)}d", *values), tuple(others)
+
+    # runs
+    def initialize(self, slave: Any, values: dict[Port, Any]) -> None:
+        slave.fmu.setupExperiment(startTime=self.t0)
+        slave.fmu.enterInitializationMode()
+        if values:
+            self.set(slave, values)
+        slave.fmu.exitInitializationMode()
+
+    def run(self, slave: Any, first: int, steps: int, inputs: Inputs) -> list[Snap]:
+        """Steps first .. first+steps-1 (time t0 + k h, never accumulated), outputs after each.
+
+        `inputs` are held, or a function of the step index k (a deterministic profile).
+        """
+        snaps = []
+        for k in range(first, first + steps):
+            values = inputs(k) if callable(inputs) else inputs
+            if values:
+                self.set(slave, values)
+            slave.fmu.doStep(self.t0 + k * self.h, self.h)
+            snaps.append(self.snap(slave))
+        return snaps
+
+    def simulate(self, slave: Any, values: dict[Port, Any], steps: int,
+                 inputs: Inputs | None = None) -> list[Snap]:
+        """Initialise with `values`, then `steps` steps with `inputs` (default: held values)."""
+        self.initialize(slave, values)
+        if inputs is None:
+            inputs = {p: v for p, v in values.items() if p.causality == "input"}
+        return [self.snap(slave)] + self.run(slave, 0, steps, inputs)
+
+    def difference(self, a: list[Snap], b: list[Snap]) -> str | None:
+        """Where two recorded runs first differ (bit for bit), or None."""
+        if len(a) != len(b):
+            return f"{len(a)} against {len(b)} points"
+        real_names = [p.name for p in self.outputs if p.type == "Real"]
+        other_names = [p.name for p in self.outputs if p.type != "Real"]
+        for k, ((ra, oa), (rb, ob)) in enumerate(zip(a, b, strict=True)):
+            if ra != rb:
+                n = len(real_names)
+                va, vb = struct.unpack(f"<{n}d", ra), struct.unpack(f"<{n}d", rb)
+                i = next(i for i in range(n) if ra[8 * i:8 * i + 8] != rb[8 * i:8 * i + 8])
+                return f"point {k}: {real_names[i]} = {va[i]!r} against {vb[i]!r}"
+            if oa != ob:
+                i = next(i for i in range(len(oa)) if oa[i] != ob[i])
+                return f"point {k}: {other_names[i]} = {oa[i]!r} against {ob[i]!r}"
+        return None
+
+    def bad_log(self, slave: Any, since: int = 0) -> list[str]:
+        return [f"{status}: {text}" for status, text in slave.messages[since:]
+                if status in ("discard", "error", "fatal")]
+
+
+def _first_line(text: str) -> str:
+    return text.strip().splitlines()[0] if text.strip() else ""
+
+
+# ------------------------------------------------------------------------- the checks
+def _check_sequence(hz: _Harness) -> str:
+    n = hz.options.steps
+    s = hz.open()
+    first = hz.simulate(s, hz.start_inputs, n)
+    s.fmu.reset()
+    second = hz.simulate(s, hz.start_inputs, n)
+    s.fmu.terminate()
+    hz.live.remove(s)
+    s.free(terminate=False)  # freeInstance, checked by FMPy like every other call
+    if (diff := hz.difference(first, second)) is not None:
+        raise CheckFailed(f"the run after fmi2Reset differs from the first: {diff}")
+    if bad := hz.bad_log(s):
+        raise CheckFailed(f"an FMU message at inputs' start values: {_first_line(bad[0])}")
+    return (f"{n} steps of {hz.h:g} s, reset, same again: {len(hz.outputs)} output(s) identical "
+            f"bit for bit at {n + 1} points")
+
+
+def _perturbation(hz: _Harness) -> tuple[dict[Port, Any], str]:
+    """Values for the 'other' instance: perturbed inputs, else perturbed parameters."""
+    # a different size per variable: equal steps on a reference and its measurement
+    # would cancel in a controller's error and change nothing
+    changed = {p: v for i, p in enumerate(hz.inputs)
+               if (v := perturbed(p, 1.0 / (1.0 + 0.7 * i))) is not None}
+    if changed:
+        return {**hz.start_inputs, **changed}, "inputs"
+    params = [p for p in hz.ports if p.causality == "parameter"]
+    return {p: v for i, p in enumerate(params)
+            if (v := perturbed(p, 1.0 / (1.0 + 0.7 * i))) is not None}, "parameters"
+
+
+def _check_instances(hz: _Harness) -> str:
+    n = hz.options.steps
+    solo = hz.open("validator-solo")
+    reference = hz.simulate(solo, hz.start_inputs, n)
+    hz.free(solo)
+    other_values, what = _perturbation(hz)
+    a, b, c = hz.open("validator-a"), hz.open("validator-b"), hz.open("validator-c")
+    hz.initialize(a, hz.start_inputs)
+    hz.initialize(c, hz.start_inputs)
+    b_note = ""
+    try:
+        hz.initialize(b, other_values)
+    except Exception as err:  # the other instance may refuse its values: it is not checked
+        b_note = f"; the perturbed instance failed to initialise ({err})"
+    b_inputs = {p: v for p, v in other_values.items() if p.causality == "input"}
+    runs: dict[str, list[Snap]] = {"a": [hz.snap(a)], "b": [], "c": [hz.snap(c)]}
+    if not b_note:
+        runs["b"].append(hz.snap(b))
+    for k in range(n):
+        for key, slave, inputs in (("a", a, hz.start_inputs), ("b", b, b_inputs),
+                                   ("c", c, hz.start_inputs)):
+            if key == "b" and b_note:
+                continue
+            try:
+                runs[key] += hz.run(slave, k, 1, inputs)
+            except Exception as err:
+                if key != "b":
+                    raise
+                b_note = f"; the perturbed instance stopped at step {k} ({err})"
+    for key in ("a", "c"):
+        if (diff := hz.difference(reference, runs[key])) is not None:
+            raise CheckFailed(f"instance {key.upper()} (start values, run beside an instance "
+                              f"with other {what}) differs from a run alone: {diff}")
+    moved = sum(x != y for x, y in zip(runs["a"], runs["b"], strict=False))
+    hz.free_all()
+    names = ", ".join(p.name for p, v in other_values.items()
+                      if v != hz.start_inputs.get(p, _default(p))) or "none"
+    return (f"A and C (start values) identical to a run alone over {n} steps while B ran "
+            f"with other {what} ({names}); B's outputs differed at {moved} of "
+            f"{len(runs['b'])} points{b_note}")
+
+
+def _rss_bytes() -> int:
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:  # not Linux: peak RSS is the best available
+        import resource
+
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return peak if sys.platform == "darwin" else peak * 1024
+
+
+def _check_memory(hz: _Harness) -> str:
+    opts = hz.options
+
+    def cycle() -> None:
+        s = hz.open("validator-cycle")
+        hz.initialize(s, hz.start_inputs)
+        hz.run(s, 0, 1, hz.start_inputs)
+        hz.free(s)
+
+    for _ in range(opts.memory_warmup):
+        cycle()
+    before = _rss_bytes()
+    for _ in range(opts.memory_cycles):
+        cycle()
+    growth = (_rss_bytes() - before) / 1e6
+    text = (f"RSS {before / 1e6:.1f} MB, +{growth:.2f} MB after {opts.memory_cycles} "
+            f"instantiate/initialise/step/free cycles ({1e3 * growth / opts.memory_cycles:.0f} "
+            f"kB per cycle; warm-up {opts.memory_warmup} cycles; bound "
+            f"{opts.memory_limit_mb:g} MB)")
+    if growth >= opts.memory_limit_mb:
+        raise CheckFailed(text)
+    return text
+
+
+def _state_profile(hz: _Harness) -> Callable[[int], dict[Port, Any]]:
+    """Inputs swinging to both sides of their start values (period 7 steps), so that the
+    internal state moves even where the start values are an equilibrium or one side
+    saturates a controller."""
+    target, what = _perturbation(hz)
+    if what != "inputs":
+        return lambda k: hz.start_inputs
+    start = hz.start_inputs
+
+    def swing(p: Port, v: Any, w: float) -> Any:
+        if p.type != "Real":
+            return v
+        x = start[p] + w * (v - start[p])
+        return min(max(x, -math.inf if p.min is None else p.min),
+                   math.inf if p.max is None else p.max)
+
+    def profile(k: int) -> dict[Port, Any]:
+        w = ((k % 7) - 3) / 3.0
+        return {p: swing(p, v, w) for p, v in target.items()}
+
+    return profile
+
+
+def _state_runs(hz: _Harness, check: Callable[[Callable[[int], dict[Port, Any]]], str]) -> str:
+    """Run `check` with the moving profile; if the FMU refuses it, with the start values."""
+    profile = _state_profile(hz)
+    try:
+        return check(profile)
+    except _InputsRefused as err:
+        hz.free_all()
+        try:
+            result = check(lambda k: hz.start_inputs)
+        except _InputsRefused as again:
+            raise CheckFailed(f"the run before saving the state failed: {again}") from None
+        return result + f" (with start inputs: the moving profile failed: {err})"
+
+
+def _run_to_save_point(hz: _Harness, inputs: Callable[[int], dict[Port, Any]], n: int,
+                       name: str) -> Any:
+    """An instance initialised and stepped n times; _InputsRefused if that fails."""
+    from fmpy.fmi1 import FMICallException
+
+    s = hz.open(name)
+    try:
+        hz.simulate(s, inputs(0), n, inputs)
+    except FMICallException as err:
+        raise _InputsRefused(f"{err} {_first_line(s.last_error())}".strip()) from None
+    return s
+
+
+def _check_state(hz: _Harness) -> str:
+    serialize = bool(hz.md.coSimulation.canSerializeFMUstate)
+
+    def check(inputs: Callable[[int], dict[Port, Any]]) -> str:
+        n = max(1, hz.options.steps // 2)
+        m = max(1, hz.options.steps - n)
+        s = _run_to_save_point(hz, inputs, n, "validator")
+        saved = hz.snap(s)
+        state = s.fmu.getFMUstate()
+        blob = s.fmu.serializeFMUstate(state) if serialize else None
+        reference = hz.run(s, n, m, inputs)
+        restores = [("fmi2SetFMUstate", state)]
+        if blob is not None:
+            restores.append(("deserialized state", s.fmu.deSerializeFMUstate(blob)))
+        for label, st in restores:
+            s.fmu.setFMUstate(st)
+            if (diff := hz.difference([saved], [hz.snap(s)])) is not None:
+                raise CheckFailed(f"outputs right after restoring the {label} differ: {diff}")
+            if (diff := hz.difference(reference, hz.run(s, n, m, inputs))) is not None:
+                raise CheckFailed(f"the {m} steps after restoring the {label} differ: {diff}")
+        for _, st in restores:
+            s.fmu.freeFMUstate(st)
+        hz.free(s)
+        moved = sum(r != saved for r in reference)
+        how = "get/set and serialize/deserialize" if blob is not None else \
+            "get/set (canSerializeFMUstate is false)"
+        return (f"{how}: saved after {n} steps; the {m} steps after each restore identical bit "
+                f"for bit ({len(blob) if blob else 0} bytes serialized; outputs moved at "
+                f"{moved} of {m} points)")
+
+    return _state_runs(hz, check)
+
+
+def _check_state_new_instance(hz: _Harness) -> str:
+    def check(inputs: Callable[[int], dict[Port, Any]]) -> str:
+        n = max(1, hz.options.steps // 2)
+        m = max(1, hz.options.steps - n)
+        s = _run_to_save_point(hz, inputs, n, "validator")
+        saved = hz.snap(s)
+        state = s.fmu.getFMUstate()
+        blob = s.fmu.serializeFMUstate(state)
+        s.fmu.freeFMUstate(state)
+        reference = hz.run(s, n, m, inputs)
+        hz.free(s)
+        problem = _restore_in_new(hz, blob, saved, reference, n, m, inputs, initialise=False)
+        if problem is None:
+            return (f"deserialized into a new, uninitialised instance: the {m} steps identical "
+                    "bit for bit")
+        fallback = _restore_in_new(hz, blob, saved, reference, n, m, inputs, initialise=True)
+        also = ("; it does work in a new instance that was initialised first" if fallback is None
+                else f"; also after initialising the new instance: {fallback}")
+        raise CheckFailed(f"new, uninitialised instance: {problem}{also}")
+
+    return _state_runs(hz, check)
+
+
+def _restore_in_new(hz: _Harness, blob: bytes, saved: Snap, reference: list[Snap], n: int,
+                    m: int, inputs: Inputs, initialise: bool) -> str | None:
+    from fmpy.fmi1 import FMICallException
+
+    t = hz.open("validator-restored")
+    try:
+        if initialise:
+            hz.initialize(t, hz.start_inputs)
+        state = t.fmu.deSerializeFMUstate(blob)
+        t.fmu.setFMUstate(state)
+        t.fmu.freeFMUstate(state)
+        if (diff := hz.difference([saved], [hz.snap(t)])) is not None:
+            return f"outputs right after restoring differ: {diff}"
+        if (diff := hz.difference(reference, hz.run(t, n, m, inputs))) is not None:
+            return f"the {m} steps after restoring differ: {diff}"
+        return None
+    except FMICallException as err:
+        return f"{err} {_first_line(t.last_error())}".strip()
+    finally:
+        hz.free_all()
+
+
+def _check_parameters(hz: _Harness) -> str:
+    from fmpy.fmi1 import FMICallException
+
+    frozen = frozen_ports(hz.ports)
+
+    def fresh() -> Any:
+        s = hz.open()
+        hz.initialize(s, hz.start_inputs)
+        hz.run(s, 0, 1, hz.start_inputs)  # now well past initialisation
+        return s
+
+    s = fresh()
+    refused: list[str] = []
+    for port in frozen:
+        new = perturbed(port)
+        if new is None:
+            new = _default(port) + 1 if port.type in ("Real", "Integer", "Enumeration") else None
+        if new is None:
+            continue
+        before = hz.get(s, port)
+        mark = len(s.messages)
+        status = 0
+        try:
+            hz.set(s, {port: new})
+        except FMICallException as err:
+            status = err.status
+        if status == 4:
+            raise CheckFailed(f"setting {port.name} returned fmi2Fatal")
+        after = hz.get(s, port)
+        logged = [text for st, text in s.messages[mark:] if st in ("warning", "error", "fatal")]
+        if after != before:
+            raise CheckFailed(f"{port.variability} {port.name} changed from {before!r} to "
+                              f"{after!r} after initialisation")
+        if status not in (2, 3) and not any(st == "error" for st, _ in s.messages[mark:]):
+            raise CheckFailed(f"setting {port.variability} {port.name} was ignored silently "
+                              f"(status ok, no error message; {len(logged)} warning(s))")
+        refused.append(f"{port.name} ({'status ' + str(status) if status else 'logged error'})")
+        if status == 3:  # after fmi2Error the instance may be unusable: continue on a new one
+            hz.free(s)
+            s = fresh()
+    try:
+        hz.run(s, 1, 1, hz.start_inputs)
+    except FMICallException as err:
+        raise CheckFailed(f"the FMU fails the next step after the refusals: {err} "
+                          f"{_first_line(s.last_error())}") from None
+    hz.free(s)
+    return (f"{len(refused)} refused, value unchanged, next step ok: " + ", ".join(refused))
+
+
+def _check_init_outputs(hz: _Harness) -> str:
+    """Masters that propagate initial values (libcosim: one round per FMU, ecos) read the
+    outputs in initialization mode; stale values there give a t0 that FMPy-style masters,
+    which read them after exitInitializationMode, do not see."""
+    inputs, _ = _perturbation(hz)
+    params = [p for p in hz.ports if p.causality == "parameter"]
+    moved = {**{p: v for i, p in enumerate(params)
+                if (v := perturbed(p, 1.0 / (1.0 + 0.7 * i))) is not None}, **inputs}
+    label, note = "perturbed inputs and parameters", ""
+    try:
+        diff = _init_mode_difference(hz, moved)
+    except Exception as err:  # perturbed values may be refused: fall back to the starts
+        hz.free_all()
+        label, note = "start values", f" (perturbed values refused: {err})"
+        diff = _init_mode_difference(hz, hz.start_inputs)
+    if diff is not None:
+        raise CheckFailed(f"with {label}, {diff.removeprefix('point 0: ')} (in initialization "
+                          "mode against after exitInitializationMode)")
+    return (f"{len(hz.outputs)} output(s) identical in initialization mode and after it, "
+            f"with {label}{note}")
+
+
+def _init_mode_difference(hz: _Harness, values: dict[Port, Any]) -> str | None:
+    s = hz.open()
+    s.fmu.setupExperiment(startTime=hz.t0)
+    s.fmu.enterInitializationMode()
+    hz.set(s, values)
+    during = hz.snap(s)
+    s.fmu.exitInitializationMode()
+    after = hz.snap(s)
+    hz.free(s)
+    return hz.difference([during], [after])
+
+
+def _check_bad_inputs(hz: _Harness) -> str:
+    from fmpy.fmi1 import FMICallException
+
+    cases = bad_input_cases(hz.ports)
+    unbounded = [p.name for p in hz.inputs if p.type == "Real" and p.min is None
+                 and p.max is None]
+
+    def fresh() -> tuple[Any, int]:
+        s = hz.open()
+        hz.initialize(s, hz.start_inputs)
+        hz.run(s, 0, 1, hz.start_inputs)
+        return s, 1
+
+    s, k = fresh()
+    outcomes: dict[str, int] = {}
+    problems: list[str] = []
+    for port, bad in cases:
+        label = f"{port.name} = {bad!r}"
+        hz.progress(label)
+        mark = len(s.messages)
+        status = 0
+        try:
+            hz.set(s, {**hz.start_inputs, port: bad})
+            hz.run(s, k, 1, {})
+        except FMICallException as err:
+            status = err.status
+        message = [t for st, t in s.messages[mark:] if st != "ok"]
+        name = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal"}.get(status,
+                                                                                 str(status))
+        outcomes[name] = outcomes.get(name, 0) + 1
+        if status in (0, 1):
+            problems.append(f"{label} accepted (status {name})")
+            k += 1
+            continue
+        if not message:
+            problems.append(f"{label}: {name} without a logged message")
+        if status == 2:
+            try:  # the FMU must take the next valid step from the same communication point
+                hz.run(s, k, 1, hz.start_inputs)
+                k += 1
+            except FMICallException as err:
+                problems.append(f"{label}: no recovery after the discard ({err} "
+                                f"{_first_line(s.last_error())})")
+                hz.free(s)
+                s, k = fresh()
+        else:
+            if status != 3:
+                problems.append(f"{label}: status {name} (expected discard or error)")
+            hz.free(s)
+            s, k = fresh()
+    hz.free(s)
+    summary = ", ".join(f"{v} {kind}" for kind, v in sorted(outcomes.items()))
+    if problems:
+        raise CheckFailed("; ".join(problems[:4]) + (f" (+{len(problems) - 4} more)"
+                                                     if len(problems) > 4 else ""))
+    note = (f"; no min/max on {', '.join(unbounded)}: out-of-range not tested" if unbounded
+            else "")
+    return (f"{len(cases)} invalid value(s) on {len({p.name for p, _ in cases})} input(s): "
+            f"{summary}, each with a message; recovered after every discard{note}")
+
+
+_CHECK_FUNCTIONS: dict[str, Callable[[_Harness], str]] = {
+    "sequence": _check_sequence,
+    "instances": _check_instances,
+    "memory": _check_memory,
+    "state": _check_state,
+    "state-new-instance": _check_state_new_instance,
+    "parameters": _check_parameters,
+    "init-outputs": _check_init_outputs,
+    "bad-inputs": _check_bad_inputs,
+}
+
+
+def _child_main(job_text: str) -> int:
+    """Entry point of a child process: run the checks, one JSON line per event."""
+    job = json.loads(job_text)
+    options = CheckOptions(**job["options"])
+    with open(job["out"], "a", buffering=1) as out:  # line-buffered: survives a crash
+        def emit(record: dict[str, Any]) -> None:
+            out.write(json.dumps(record) + "\n")
+            out.flush()
+
+        hz = _Harness(Path(job["fmu"]), Path(job["unzip"]), options,
+                      progress=lambda text: emit({"progress": text}))
+        for check in job["checks"]:
+            emit({"start": check})
+            try:
+                result, detail = "pass", _CHECK_FUNCTIONS[check](hz)
+            except CheckFailed as err:
+                result, detail = "fail", str(err)
+            except Exception as err:  # an FMI call failed outside what the check expects
+                last = hz.last_messages()
+                result, detail = "fail", f"{err}" + (f" ({_first_line(last)})" if last else "")
+            finally:
+                hz.free_all()
+            emit({"check": check, "result": result, "detail": detail})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,335 @@
+"""Planing force on the afterbody sections that touch the cavity wall.
+
+Per section (paper Eqs. 12-15, signs restored as in /work/shared/physics-reference.md sec. 6):
+
+    eps = R_cav - R_body,  h = l_bc - eps,  cos B = (eps - h) / (eps + h)
+    F_y = -d/dt[ rho S_b (sin^2(B/2) (1 + cos^2(B/2)) V_y + 2 sin^2(B/2) V_R) ]
+    F_z = -d/dt[ rho S_b sin^4(B/2) V_z ]
+
+per unit length, in the immersion frame (y_m from the cavity centre toward the section
+centre, z_m = x_body x y_m). With u = sin^2(B/2) = h / l_bc the three added masses are
+m_y = rho S_b u (2 - u), m_z = rho S_b u^2 and m_R = 2 rho S_b u, and the rate of u is
+du/dt = (eps V_n + V_R l_bc) / l_bc^2 = sin(B) dB/dt / 2, which stays finite at B = 0 and
+B = pi where dB/dt alone does not.
+
+The d/dt is read as the rate of the fluid momentum vector P = (m_y V_y + m_R V_R) y_m +
+m_z V_z z_m in a cross-flow plane fixed in the water (slender-body, "independence"
+reading of Paryshev's plane problem), so it includes the turning of y_m at
+d(gamma)/dt = V_z / l_bc. The part m dV/dt proportional to the vehicle's acceleration is
+returned separately as an added-mass tensor and solved with the rigid-body equations
+(model.py); everything else is an explicit force. docs/vehicle.md has the derivation.
+
+Two implementations: `paryshev_section_forces` is the readable reference (used for the
+outputs and the tests); `ParyshevForm` expands the same force into a quadratic form in the
+vehicle's velocities whose coefficients are fixed for an advance() call (the cavity inputs
+are held), so that an RK4 stage costs a handful of numpy calls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def immersion_geometry(r_cav: np.ndarray, r_body: np.ndarray,
+                       l_bc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(eps, h): nominal wall clearance R_cav - R_body and immersion depth l_bc - eps."""
+    eps = np.asarray(r_cav, dtype=float) - np.asarray(r_body, dtype=float)
+    return eps, np.asarray(l_bc, dtype=float) - eps
+
+
+def cos_immersion_angle(eps: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """cos B = (eps - h) / (eps + h); B = 0 at first touch (h = 0), pi/2 at h = eps."""
+    return (eps - h) / (eps + h)
+
+
+def added_mass_coefficients(b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Added masses per rho S_b as functions of the immersion angle B:
+    (sin^2(B/2) (1 + cos^2(B/2)), sin^4(B/2), 2 sin^2(B/2)) for V_y, V_z and V_R."""
+    s2 = np.sin(np.asarray(b, dtype=float) / 2.0) ** 2
+    return s2 * (2.0 - s2), s2 * s2, 2.0 * s2
+
+
+def immersion_angle_rate(eps: np.ndarray, h: np.ndarray, v_n: np.ndarray,
+                         v_r: np.ndarray) -> np.ndarray:
+    """dB/dt = [(eps - h) V_n + (2 V_R + V_n)(eps + h)] / ((eps + h)^2 sin B), the exact
+    derivative of cos B = (eps - h)/(eps + h) with d eps/dt = -V_R, dh/dt = V_R + V_n."""
+    cb = cos_immersion_angle(eps, h)
+    sb = np.sqrt(np.maximum(1.0 - cb * cb, 0.0))
+    return ((eps - h) * v_n + (2.0 * v_r + v_n) * (eps + h)) / ((eps + h) ** 2 * sb)
+
+
+def paryshev_section_forces(
+    rho_area: np.ndarray, eps: np.ndarray, h: np.ndarray, yhat: np.ndarray, w: np.ndarray,
+    dw: np.ndarray, v_r: np.ndarray, dv_r: np.ndarray, sigma_b: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Planing force on wetted sections (h > 0, eps > 0), reference form.
+
+    rho_area: rho S_b times the section length (kg); yhat (2, K): unit immersion direction
+    (cavity centre toward section centre) in body y-z; w (2, K): velocity of the section
+    centre relative to the cavity centre in the cross-flow plane, body y-z; dw (2, K): its
+    rate (including the vehicle's acceleration); v_r, dv_r: V_R = -d eps/dt and its rate;
+    sigma_b: (dS_b/dt)/S_b in the plane (nonzero only where the body radius varies).
+    Returns (f, f_m): the force in body y-z and in the immersion frame (y_m, z_m), (2, K).
+    """
+    l_bc = eps + h
+    u = h / l_bc
+    cy, sy = yhat[0], yhat[1]
+    m_y = rho_area * u * (2.0 - u)
+    m_z = rho_area * u * u
+    m_r = 2.0 * rho_area * u
+    v_y = cy * w[0] + sy * w[1]
+    v_z = -sy * w[0] + cy * w[1]
+    du = (eps * v_y + v_r * l_bc) / l_bc**2
+    dm_y = 2.0 * rho_area * (1.0 - u) * du + sigma_b * m_y
+    dm_z = 2.0 * rho_area * u * du + sigma_b * m_z
+    dm_r = 2.0 * rho_area * du + sigma_b * m_r
+    gamma_rate = v_z / l_bc
+    # rates of the immersion-frame components of w: the frame turns at gamma_rate
+    dv_y = cy * dw[0] + sy * dw[1] + gamma_rate * v_z
+    dv_z = -sy * dw[0] + cy * dw[1] - gamma_rate * v_y
+    p_y = m_y * v_y + m_r * v_r
+    p_z = m_z * v_z
+    dp_y = dm_y * v_y + m_y * dv_y + dm_r * v_r + m_r * dv_r
+    dp_z = dm_z * v_z + m_z * dv_z
+    # F = -dP/dt of P = p_y y_m + p_z z_m, with dy_m/dt = gamma_rate z_m, dz_m/dt = -gamma_rate y_m
+    f_ym = -(dp_y - p_z * gamma_rate)
+    f_zm = -(dp_z + p_y * gamma_rate)
+    f = np.array([cy * f_ym - sy * f_zm, sy * f_ym + cy * f_zm])
+    return f, np.array([f_ym, f_zm])
+
+
+def added_mass_tensor(rho_area: np.ndarray, eps: np.ndarray, h: np.ndarray,
+                      yhat: np.ndarray) -> np.ndarray:
+    """Per-section added-mass tensor m_y y_m y_m^T + m_z z_m z_m^T in body y-z, (2, 2, K)."""
+    u = h / (eps + h)
+    m_z = rho_area * u * u
+    dm = rho_area * u * (2.0 - u) - m_z
+    t = dm * yhat[:, None, :] * yhat[None, :, :]
+    t[0, 0] += m_z
+    t[1, 1] += m_z
+    return t
+
+
+def logvinovich_force(rho: float, r_body: float, eps: float, h: float,
+                      speed_sq_alpha: float) -> float:
+    """Steady planing force magnitude (Logvinovich; Dzielski-Kurdila benchmark):
+    rho pi R^2 V^2 alpha [1 - (R'/(h' + R'))^2] (1 + h')/(1 + 2 h'), R' = eps/R, h' = h/R.
+    speed_sq_alpha is V^2 alpha. Positive pushes the body back toward the cavity axis."""
+    if h <= 0.0:
+        return 0.0
+    hp = h / r_body
+    ratio = eps / (eps + h)  # R'/(h' + R')
+    return rho * math.pi * r_body**2 * speed_sq_alpha * (1.0 - ratio**2) * (1.0 + hp) / (
+        1.0 + 2.0 * hp)
+
+
+# Rows of the per-station table that model.py fills once per advance() and planing reads:
+# body constants (filled at construction), the six cavity inputs in VehicleInputs order,
+# their gradients along s, and the derived geometry.
+(T_X, T_RHO_AREA, T_RB, T_RB_SLOPE, T_SIGMA_B, T_ONE, T_X2,
+ T_R, T_RD, T_OY, T_OZ, T_AY, T_AZ,
+ T_R_S, T_RD_S, T_OY_S, T_OZ_S, T_EPS_S, T_R_SS,
+ T_EPS, T_H, T_L) = range(22)
+N_TABLE_ROWS = 22
+
+# The force of one section, along y_m and z_m, is a quadratic form in the plane velocities
+# (V_y, V_z, V_R, 1) (1 for the linear terms): F_axis = sum_ab A_axis[a, b] V_a V_b. Its
+# nonzero entries are linear in the per-section features
+#     feats = [k_y e1, k_y/l, rs2 e1, rs2/l, m_r e1, m_r/l, (m_y - m_z)/l,
+#              sigma_b m_y, sigma_b m_z, sigma_b m_r]
+# with k_y = 2 rho S_b (1 - u), rs2 = 2 rho S_b, e1 = eps/l^2 (derivation: docs/vehicle.md):
+#     y_m: V_y^2 -k_y e1, V_z^2 -(m_y - m_z)/l, V_R^2 -rs2/l, V_R V_y -(k_y/l + rs2 e1),
+#          V_y -sigma_b m_y, V_R -sigma_b m_r
+#     z_m: V_y V_z -(m_r e1 + (m_y - m_z)/l), V_z V_R -2 m_r/l, V_z -sigma_b m_z
+# _A_OF_FEATS maps feats to the 2 x 16 entries of (A_y, A_z), flattened.
+_A_OF_FEATS = np.zeros((2, 4, 4, 10))
+for (_ax, _a, _b), _row in {
+    (0, 0, 0): {0: 1.0},
+    (0, 1, 1): {6: 1.0},
+    (0, 2, 2): {3: 1.0},
+    (0, 2, 0): {1: 1.0, 2: 1.0},
+    (0, 0, 3): {7: 1.0},
+    (0, 2, 3): {9: 1.0},
+    (1, 0, 1): {4: 1.0, 6: 1.0},
+    (1, 1, 2): {5: 2.0},
+    (1, 1, 3): {8: 1.0},
+}.items():
+    for _f, _v in _row.items():
+        _A_OF_FEATS[_ax, _a, _b, _f] = -_v
+_A_OF_FEATS = _A_OF_FEATS.reshape(32, 10)
+
+
+class ParyshevForm:
+    """The Paryshev force of the wetted sections as a quadratic form, for one advance().
+
+    With the cavity inputs held, each section's geometry (eps, h, y_m, added masses) is
+    fixed and its force is a polynomial of degree two in the state z = (1, vx, vy, vz, wy,
+    wz): the plane velocities (V_y, V_z, V_R, 1) = L z are linear in z and the force along
+    y_m, z_m is a quadratic form in them. `prepare` sums the sections into q (4, 36), so
+    that the generalized force (Fy, Fz, My, Mz) about the centre of mass is q (z z^T) +
+    vx (...) + dvx ax: two numpy calls per RK4 stage. Dry sections get zero weight.
+    Not included: the acceleration-proportional reaction -M_a dw/dt, returned as `mass4`
+    (4x4 on (dvy, dvz, dwy, dwz)) for the mass matrix, and `ax`, the coefficient of dvx,
+    which the model knows first because the planing force has no axial component.
+
+    Plane velocities from the station-following inputs (planing_frame "water_plane"):
+
+        w   = v_section - axis_velocity - vx d(offset)/ds        (body y-z)
+        V_R = -(radius_rate + vx d eps/ds)
+        dV_R/dt = -(2 vx d(radius_rate)/ds + vx^2 d2eps/ds2 + dvx d eps/ds)
+        dw/dt   = (dvy + x dwz, dvz - x dwy) + (-vx wz, vx wy)
+
+    and zero gradients without the (-vx wz, vx wy) term for the "station" reading.
+    """
+
+    def __init__(self, x: np.ndarray) -> None:
+        k = x.size
+        # per station: body-frame linear forms (w_y, w_z, V_R, 1) on z, columns 0 and 1
+        # to be filled from the inputs; and the columns 1, x, x^2 of the sums below
+        b = np.zeros((k, 4, 6))
+        b[:, 0, 2] = 1.0
+        b[:, 0, 5] = x
+        b[:, 1, 3] = 1.0
+        b[:, 1, 4] = -x
+        b[:, 3, 0] = 1.0
+        self._b = b
+        right = np.zeros((k, 7))
+        right[:, 0] = 1.0
+        right[:, 1] = x
+        right[:, 2] = x * x
+        self._right = right
+        self._zz = np.empty((6, 6))
+        self._zz_flat = self._zz.reshape(36)
+        self._gen = np.empty(4)
+        self._z = np.ones(6)
+        self.q = np.zeros((4, 36))
+        self.k_vx = self.k_vx2 = self.ax = [0.0] * 4
+        self.conv = ((0.0, 0.0),) * 4
+        self.mass4 = ((0.0,) * 4,) * 4
+
+    def prepare(self, tw: np.ndarray, wet: np.ndarray, cone: bool, convective: bool,
+                vx0: float) -> None:
+        """tw: the station table's columns of the wetted stations, whose indices are wet;
+        cone: a station has a sloping radius (T_SIGMA_B = 2 R_b'/R_b != 0), whose area growth
+        in the plane uses the advance's initial speed vx0."""
+        n = wet.size
+        q2 = np.empty((2, n))  # (e1, 1/l)
+        il = q2[1]
+        np.divide(1.0, tw[T_L], out=il)
+        u = tw[T_H] * il  # sin^2(B/2) = h/l
+        yh = tw[T_OY:T_OZ + 1] * -il  # y_m = -offset/l: from the cavity centre outward
+        cy, sy = yh
+        p3 = np.empty((3, n))  # (k_y, rs2, m_r) with k_y = 2 rho S_b (1 - u)
+        rs2 = np.multiply(tw[T_RHO_AREA], 2.0, out=p3[1])
+        m_r = np.multiply(rs2, u, out=p3[2])
+        np.subtract(rs2, m_r, out=p3[0])
+        left = np.empty((7, n))
+        m_z = np.multiply(m_r, 0.5 * u, out=left[2])
+        m_y = np.subtract(m_r, m_z, out=left[3])
+        dm = m_y - m_z
+        np.multiply(tw[T_EPS], il * il, out=q2[0])
+        feats = np.empty((10 if cone else 7, n))
+        np.multiply(p3[:, None, :], q2[None, :, :], out=feats[:6].reshape(3, 2, n))
+        np.multiply(dm, il, out=feats[6])
+        if cone:
+            # growth of the body section in the plane, dS_b/dt = sigma_b S_b
+            sig = tw[T_SIGMA_B] * vx0
+            np.multiply(sig, m_y, out=feats[7])
+            np.multiply(sig, m_z, out=feats[8])
+            np.multiply(sig, m_r, out=feats[9])
+
+        # immersion-frame forms L: rows w_y, w_z rotated by E = [[cy, sy], [-sy, cy]]
+        lf = self._b[wet]
+        np.negative(tw[T_AY:T_AZ + 1].T, out=lf[:, :2, 0])
+        np.negative(tw[T_RD], out=lf[:, 2, 0])
+        np.negative(tw[T_OY_S:T_EPS_S + 1].T, out=lf[:, :3, 1])
+        e = np.empty((n, 2, 2))
+        e[:, 0] = yh.T
+        e[:, 1, 0] = -sy
+        e[:, 1, 1] = cy
+        lf[:, :2] = e @ lf[:, :2]
+        # rows 0, 1 of L on (vy, vz, wy, wz) are also the weights of a unit force along
+        # y_m, z_m in (Fy, Fz, My, Mz) (virtual work)
+        wts = lf[:, :2, 2:]
+        # per section and axis: L^T A_axis L (6 x 6), then weighted into (Fy, Fz, My, Mz)
+        per_axis = (feats.T @ _A_OF_FEATS[:, :feats.shape[0]].T).reshape(n, 2, 4, 4)
+        lal = lf.transpose(0, 2, 1)[:, None] @ (per_axis @ lf[:, None])
+        np.matmul(wts.reshape(-1, 4).T, lal.reshape(-1, 36), out=self.q)
+
+        # one product for the added-mass sums and the m_R dV_R/dt terms:
+        # rows dm cy^2, dm cy sy, m_z, m_y, m_r drd/ds, m_r deps/ds, m_r d2eps/ds2 against
+        # columns 1, x, x^2 and the y_m weights
+        np.multiply(dm * cy, yh, out=left[:2])
+        np.multiply(m_r, tw[T_RD_S], out=left[4])
+        np.multiply(m_r, tw[T_EPS_S:T_R_SS + 1], out=left[5:])
+        right = self._right[wet]
+        right[:, 3:] = wts[:, 0, :]
+        s = (left @ right).tolist()
+        self.k_vx = [2.0 * v for v in s[4][3:]]
+        self.ax = s[5][3:]
+        self.k_vx2 = s[6][3:]
+        # tensor (Myy, Myz, Mzz) = (m_z + dm cy^2, dm cy sy, m_y - dm cy^2), moments 0..2
+        yy0, yy1, yy2 = (s[2][j] + s[0][j] for j in range(3))
+        yz0, yz1, yz2 = s[1][:3]
+        zz0, zz1, zz2 = (s[3][j] - s[0][j] for j in range(3))
+        # the convective part of -M_a dw/dt, summed into (Fy, Fz, My, Mz) = vx (a wy + b wz)
+        if convective:
+            self.conv = ((-yz0, yy0), (-zz0, yz0), (zz1, -yz1), (-yz1, yy1))
+        else:
+            self.conv = ((0.0, 0.0),) * 4
+        # sum J^T M_a J with J = [[1, 0, 0, x], [0, 1, -x, 0]] on (dvy, dvz, dwy, dwz)
+        self.mass4 = ((yy0, yz0, -yz1, yy1),
+                      (yz0, zz0, -zz1, yz1),
+                      (-yz1, -zz1, zz2, -yz2),
+                      (yy1, yz1, -yz2, yy2))
+
+    def force(self, vx: float, vy: float, vz: float, wy: float, wz: float,
+              dvx: float) -> tuple[float, float, float, float]:
+        """Generalized force (Fy, Fz, My, Mz) without the added-mass reaction."""
+        z = self._z
+        z[1] = vx
+        z[2] = vy
+        z[3] = vz
+        z[4] = wy
+        z[5] = wz
+        np.multiply(z[:, None], z, out=self._zz)
+        np.matmul(self.q, self._zz_flat, out=self._gen)
+        fy, fz, my, mz = self._gen.tolist()
+        (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self.conv
+        k1, k2, ka = self.k_vx, self.k_vx2, self.ax
+        vx2 = vx * vx
+        return (fy + vx * (a0 * wy + b0 * wz + k1[0]) + vx2 * k2[0] + dvx * ka[0],
+                fz + vx * (a1 * wy + b1 * wz + k1[1]) + vx2 * k2[1] + dvx * ka[1],
+                my + vx * (a2 * wy + b2 * wz + k1[2]) + vx2 * k2[2] + dvx * ka[2],
+                mz + vx * (a3 * wy + b3 * wz + k1[3]) + vx2 * k2[3] + dvx * ka[3])
+
+
+class LogvinovichForm:
+    """The steady law applied at one section (the aftmost, standing for the transom), as a
+    point force along -y_m with V^2 alpha = vx (V_n + V_R): alpha is the rate at which the
+    immersion grows per unit of travel in the cross-flow plane. Clamped at zero: a steady
+    planing surface that is leaving the wall pushes nothing. No added mass."""
+
+    __slots__ = ("x", "cy", "sy", "c0", "c1", "r0", "r1", "coef", "mass4", "ax")
+
+    def prepare(self, x: float, rho: float, r_body: float, eps: float, h: float,
+                yhat: tuple[float, float], axis_v: tuple[float, float],
+                off_s: tuple[float, float], rd: float, eps_s: float) -> None:
+        cy, sy = yhat
+        self.x, self.cy, self.sy = x, cy, sy
+        # V_n = c0 + c1 vx + cy (vy + x wz) + sy (vz - x wy);  V_R = r0 + r1 vx
+        self.c0 = -(cy * axis_v[0] + sy * axis_v[1])
+        self.c1 = -(cy * off_s[0] + sy * off_s[1])
+        self.r0, self.r1 = -rd, -eps_s
+        self.coef = logvinovich_force(rho, r_body, eps, h, 1.0)
+        self.mass4 = ((0.0,) * 4,) * 4
+        self.ax = (0.0,) * 4
+
+    def force(self, vx: float, vy: float, vz: float, wy: float, wz: float,
+              dvx: float) -> tuple[float, float, float, float]:
+        x, cy, sy = self.x, self.cy, self.sy
+        v_n = self.c0 + self.c1 * vx + cy * (vy + x * wz) + sy * (vz - x * wy)
+        f = self.coef * max(vx * (v_n + self.r0 + self.r1 * vx), 0.0)
+        return (-f * cy, -f * sy, x * f * sy, -x * f * cy)

@@ -1,0 +1,215 @@
+"""The project's FMUs in other importers: libcosim (C++), ecos (a non-Python host) and
+fmu-manipulation-toolbox, each compared with FMPy.
+
+Tolerances, and why:
+- libcosim against the FMPy loop: rtol = atol = 1e-12. Same FMUs, same algorithm order;
+  the only difference is time, which libcosim keeps in integer nanoseconds and converts
+  to seconds (k * 10_000_000 / 1e9 against k * 0.01): a few ulp in t, measured 5e-15.
+- ecos against the FMPy loop: atol = 1e-6. ecos writes its CSV with "%f" (6 decimals),
+  so the rounding alone is up to 5e-7.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from cosim.catalog import CATALOG
+from cosim.crosstool import (
+    PARAMETER_SET,
+    SspSystem,
+    ecos_unavailable_reason,
+    fmutool_check,
+    libpython_path,
+    run_fmpy_reference,
+    run_in_ecos,
+    run_ssp_libcosim,
+    seconds_to_ns,
+    write_ssp,
+)
+from cosim.validate import perturbed, ports_of
+
+LIBCOSIM_TOL = 1e-12
+ECOS_ATOL = 1e-6
+CHAIN_OUTPUTS = ["source.y", "gain.y", "integrator.x"]
+STOP, STEP = 1.0, 0.01
+
+needs_ecos = pytest.mark.skipif(ecos_unavailable_reason() is not None,
+                                reason=f"ecos unavailable: {ecos_unavailable_reason()}")
+
+
+@pytest.fixture(scope="module")
+def chain(fmu_dir: Path) -> SspSystem:
+    """TestSource -> TestGain -> TestIntegrator with every parameter off its default."""
+    return SspSystem(
+        name="chain",
+        components={"source": fmu_dir / "TestSource.fmu", "gain": fmu_dir / "TestGain.fmu",
+                    "integrator": fmu_dir / "TestIntegrator.fmu"},
+        connections=(("source.y", "gain.u"), ("gain.y", "integrator.u")),
+        parameters={"source.offset": 0.5, "source.frequency": 2.0, "gain.k": 3.0,
+                    "integrator.x0": 0.25})
+
+
+@pytest.fixture(scope="module")
+def reference(chain: SspSystem) -> dict[str, np.ndarray]:
+    return run_fmpy_reference(chain, STOP, STEP, CHAIN_OUTPUTS)
+
+
+@pytest.fixture(scope="module")
+def chain_ssp(chain: SspSystem, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_ssp(chain, tmp_path_factory.mktemp("ssp") / "chain.ssp")
+
+
+def test_reference_loop_is_jacobi_with_the_parameters(reference) -> None:
+    t = reference["time"]
+    source, gain, x = reference["source.y"], reference["gain.y"], reference["integrator.x"]
+    np.testing.assert_allclose(source, 0.5 + np.sin(2.0 * np.pi * 2.0 * t), atol=1e-12)
+    assert x[0] == 0.25
+    # each connection delays by one step (Jacobi): gain(t_k+1) = k source(t_k) and
+    # x(t_k+1) = x(t_k) + h gain(t_k). gain(t0) itself comes from the initialisation, i.e.
+    # from what the source showed in initialization mode (see docs/compliance.md)
+    np.testing.assert_allclose(gain[1:], 3.0 * source[:-1], rtol=1e-12)
+    np.testing.assert_allclose(np.diff(x), STEP * gain[:-1], rtol=1e-9, atol=1e-15)
+    assert x[-1] > 1.0  # it moved
+
+
+def test_libcosim_runs_the_ssp_like_fmpy(chain_ssp: Path, reference) -> None:
+    got = run_ssp_libcosim(chain_ssp, STOP, STEP, CHAIN_OUTPUTS)
+    np.testing.assert_allclose(got["time"], reference["time"], rtol=0, atol=1e-12)
+    for name in CHAIN_OUTPUTS:
+        np.testing.assert_allclose(got[name], reference[name], rtol=LIBCOSIM_TOL,
+                                   atol=LIBCOSIM_TOL, err_msg=name)
+
+
+def test_libcosim_runs_an_unzipped_ssp_folder(chain: SspSystem, tmp_path: Path,
+                                              reference) -> None:
+    folder = write_ssp(chain, tmp_path / "chain")
+    assert (folder / "SystemStructure.ssd").exists()
+    got = run_ssp_libcosim(folder, STOP, STEP, ["integrator.x"])
+    np.testing.assert_allclose(got["integrator.x"], reference["integrator.x"],
+                               rtol=LIBCOSIM_TOL, atol=LIBCOSIM_TOL)
+
+
+def test_libcosim_times_are_whole_nanoseconds(chain_ssp: Path) -> None:
+    assert seconds_to_ns(0.01) == 10_000_000
+    assert seconds_to_ns(1e-4) == 100_000
+    with pytest.raises(ValueError, match="nanoseconds"):
+        seconds_to_ns(1.5e-10)
+    with pytest.raises(ValueError, match="nanoseconds"):
+        run_ssp_libcosim(chain_ssp, 1e-9, 1e-10, ["integrator.x"])
+
+
+def _master_chain(fmu_dir: Path, method: str = "jacobi"):
+    """The chain as the master's System (cosim.system), same values as `chain`."""
+    load_system = pytest.importorskip("cosim.system").load_system
+    return load_system({
+        "name": "chain",
+        "components": {
+            "source": {"fmu": "TestSource.fmu", "parameters": {"offset": 0.5,
+                                                              "frequency": 2.0}},
+            "gain": {"fmu": "TestGain.fmu", "parameters": {"k": 3.0}},
+            "integrator": {"fmu": "TestIntegrator.fmu", "parameters": {"x0": 0.25}}},
+        "connections": {"source.y": "gain.u", "gain.y": "integrator.u"},
+        "experiment": {"stop_time": STOP, "step": STEP},
+        "algorithm": {"method": method, "order": ["source", "gain", "integrator"]},
+        "record": {"variables": CHAIN_OUTPUTS}}, fmu_dir=fmu_dir)
+
+
+def test_master_exported_ssp_runs_in_libcosim(fmu_dir: Path, tmp_path: Path,
+                                              reference) -> None:
+    export_ssp = pytest.importorskip("cosim.ssp").export_ssp
+    path = tmp_path / "master_chain.ssp"
+    export_ssp(_master_chain(fmu_dir), path)
+    got = run_ssp_libcosim(path, STOP, STEP, CHAIN_OUTPUTS)
+    for name in CHAIN_OUTPUTS:
+        np.testing.assert_allclose(got[name], reference[name], rtol=LIBCOSIM_TOL,
+                                   atol=LIBCOSIM_TOL, err_msg=name)
+
+
+def test_master_jacobi_matches_libcosim(fmu_dir: Path, tmp_path: Path) -> None:
+    simulate = pytest.importorskip("cosim.master").simulate
+    export_ssp = pytest.importorskip("cosim.ssp").export_ssp
+    system = _master_chain(fmu_dir)
+    path = tmp_path / "master_chain.ssp"
+    export_ssp(system, path)
+    got = run_ssp_libcosim(path, STOP, STEP, CHAIN_OUTPUTS)
+    result = simulate(system, progress=False)
+    assert result.ok, result.message
+    for name in CHAIN_OUTPUTS:
+        np.testing.assert_allclose(got[name], result[name], rtol=LIBCOSIM_TOL,
+                                   atol=LIBCOSIM_TOL, err_msg=name)
+
+
+@needs_ecos
+def test_ecos_runs_the_ssp_in_a_non_python_host(chain_ssp: Path, reference,
+                                                tmp_path: Path) -> None:
+    run = run_in_ecos(chain_ssp, STOP, STEP, parameter_set=PARAMETER_SET, workdir=tmp_path)
+    with open(run.command[0], "rb") as f:
+        assert f.read(4) == b"\x7fELF"  # a native program, not a Python interpreter
+    assert str(libpython_path()) in run.env["LD_PRELOAD"]
+    assert run.csv_path is not None and run.csv_path.exists()
+    np.testing.assert_allclose(run.results["time"], reference["time"], atol=1e-9)
+    for name in CHAIN_OUTPUTS:
+        np.testing.assert_allclose(run.results[name], reference[name], rtol=0,
+                                   atol=ECOS_ATOL, err_msg=name)
+
+
+def _real_outputs(fmu: Path) -> list[str]:
+    md = read_model_description(str(fmu))
+    return [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+
+def _moved_inputs(fmu: Path, sign: float) -> dict[str, float]:
+    """Real inputs held off their start values, on the side given by `sign`."""
+    ports = [p for p in ports_of(read_model_description(str(fmu)))
+             if p.causality == "input" and p.type == "Real"]
+    return {f"instance.{p.name}": v for i, p in enumerate(ports)
+            if (v := perturbed(p, sign / (1.0 + 0.7 * i))) is not None}
+
+
+@needs_ecos
+@pytest.mark.parametrize("name", [s.name for s in CATALOG])
+def test_each_fmu_in_ecos_matches_fmpy(fmu_dir: Path, tmp_path: Path, name: str) -> None:
+    """Every FMU alone in ecos and in FMPy, its inputs held off their start values through
+    an SSP parameter binding (ecos sets them before initialisation, the FMPy loop in it),
+    on whichever side makes an output non-zero (one side saturates VentilationPI)."""
+    fmu = fmu_dir / f"{name}.fmu"
+    outputs = [f"instance.{v}" for v in _real_outputs(fmu)]
+    stop, step = 0.02, 1e-3  # 20 steps: ecos needs 10 or more
+    for sign in (1.0, -1.0):
+        system = SspSystem(name, {"instance": fmu}, parameters=_moved_inputs(fmu, sign))
+        expected = run_fmpy_reference(system, stop, step, outputs)
+        if any(np.abs(expected[out]).max() > 1e-6 for out in outputs):
+            break
+    else:
+        pytest.fail(f"{name}: all outputs stay 0 on both sides: the comparison would be void")
+    run = run_in_ecos(write_ssp(system, tmp_path / f"{name}.ssp"), stop, step,
+                      parameter_set=PARAMETER_SET)
+    for out in outputs:
+        np.testing.assert_allclose(run.results[out], expected[out], rtol=0, atol=ECOS_ATOL,
+                                   err_msg=f"{name}: {out}")
+
+
+@needs_ecos
+def test_ecos_needs_ten_steps(fmu_dir: Path) -> None:
+    with pytest.raises(ValueError, match="at least 10 steps"):
+        run_in_ecos(fmu_dir / "TestSource.fmu", 0.05, 0.01)
+
+
+@pytest.mark.parametrize("name", [s.name for s in CATALOG])
+def test_fmutool_check_passes(fmu_dir: Path, name: str) -> None:
+    assert fmutool_check(fmu_dir / f"{name}.fmu") == []
+
+
+def test_fmutool_check_reports_a_broken_description(tmp_path: Path) -> None:
+    bad = tmp_path / "Broken.fmu"
+    with zipfile.ZipFile(bad, "w") as archive:
+        archive.writestr("modelDescription.xml", '<?xml version="1.0"?><fmiModelDescription '
+                         'fmiVersion="2.0" modelName="x" guid="{x}"><ModelVariables>'
+                         '<ScalarVariable name="y" valueReference="0" causality="output">'
+                         '<Real/></ScalarVariable></ModelVariables></fmiModelDescription>')
+    assert fmutool_check(bad) != []

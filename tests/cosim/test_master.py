@@ -1,0 +1,330 @@
+"""The master on systems with known answers: algorithms, multi-rate, time, failures."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from cosim import master
+from cosim.master import simulate
+from cosim.system import load_system
+
+from .conftest import write_system
+
+
+def source(t: np.ndarray) -> np.ndarray:
+    """The chain's source: offset 1, amplitude 2, 0.5 Hz."""
+    return 1.0 + 2.0 * np.sin(2.0 * np.pi * 0.5 * t)
+
+
+def test_gauss_seidel_chain_matches_the_discrete_answer(chain, fmu_dir):
+    r = simulate(load_system(chain("gauss-seidel"), fmu_dir=fmu_dir))
+    assert r.ok and r.status == "ok" and r.failed_component is None
+    h, t = 0.01, np.arange(101) * 0.01
+    assert np.array_equal(r.time, t)
+    # each component reads the newest outputs: the gain sees the source at the end of the
+    # same macro step, the integrator the gain's new output
+    np.testing.assert_allclose(r["source.y"], source(t), atol=1e-12)
+    np.testing.assert_allclose(r["gain.y"], 3.0 * source(t), atol=1e-12)
+    x = np.concatenate([[0.0], np.cumsum(h * 3.0 * source(t[1:]))])
+    np.testing.assert_allclose(r["integ.x"], x, atol=1e-12)
+    # a recorded input shows what drives it
+    np.testing.assert_array_equal(r["gain.u"], r["source.y"])
+
+
+def test_jacobi_chain_matches_the_discrete_answer(chain, fmu_dir):
+    r = simulate(load_system(chain("jacobi"), fmu_dir=fmu_dir))
+    assert r.ok
+    h, t = 0.01, np.arange(101) * 0.01
+    # every input from the previous macro step: one step of delay per link
+    gain = 3.0 * source(np.concatenate([[0.0], t[:-1]]))
+    np.testing.assert_allclose(r["gain.y"], gain, atol=1e-12)
+    x = np.concatenate([[0.0], np.cumsum(h * gain[:-1])])
+    np.testing.assert_allclose(r["integ.x"], x, atol=1e-12)
+
+
+def test_jacobi_lags_gauss_seidel_by_exactly_one_step_per_link(chain, fmu_dir):
+    gs = simulate(load_system(chain("gauss-seidel"), fmu_dir=fmu_dir))
+    jac = simulate(load_system(chain("jacobi"), fmu_dir=fmu_dir))
+    np.testing.assert_array_equal(gs["source.y"], jac["source.y"])
+    np.testing.assert_allclose(jac["gain.y"][1:], gs["gain.y"][:-1], atol=1e-12)
+    assert jac["gain.y"][0] == gs["gain.y"][0] == pytest.approx(3.0)  # initialised in order
+
+
+def test_algorithm_override(chain, fmu_dir):
+    system = load_system(chain("gauss-seidel"), fmu_dir=fmu_dir, algorithm="jacobi")
+    assert system.algorithm == "jacobi"
+
+
+MULTIRATE = """
+[components.integ]
+fmu = "TestIntegrator.fmu"
+step_multiple = 4
+
+[components.fast]
+fmu = "TestIntegrator.fmu"
+
+[signals.rate]
+kind = "constant"
+value = 2.0
+targets = ["integ.u", "fast.u"]
+
+[experiment]
+stop_time = 0.1
+step = 0.01
+
+[algorithm]
+method = "{method}"
+"""
+
+
+@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
+def test_step_multiple_steps_every_m_macro_steps_over_m_h(tmp_path, fmu_dir, method):
+    path = write_system(tmp_path, MULTIRATE.format(method=method))
+    r = simulate(load_system(path, fmu_dir=fmu_dir))
+    assert r.ok
+    k = np.arange(11)
+    # the slow integrator steps at k = 0, 4, 8 over 4 h (the last cut to 2 h at the stop
+    # time) and holds its output in between
+    np.testing.assert_allclose(r["integ.x"], 2.0 * 0.01 * np.minimum(4 * np.ceil(k / 4), 10),
+                               atol=1e-12)
+    np.testing.assert_allclose(r["fast.x"], 2.0 * 0.01 * k, atol=1e-12)
+
+
+def test_time_is_start_plus_k_h_without_drift(tmp_path, fmu_dir):
+    start, h, n = 0.3, 0.1, 100_000
+    path = write_system(tmp_path, f"""
+        [components.source]
+        fmu = "TestSource.fmu"
+        parameters = {{ frequency = 0.01 }}
+
+        [experiment]
+        start_time = {start}
+        stop_time = {start + n * h!r}
+        step = {h}
+        """)
+    system = load_system(path, fmu_dir=fmu_dir)
+    assert system.n_steps == n
+    r = simulate(system, progress=False)
+    assert r.ok and len(r.time) == n + 1
+    assert r.time[-1] == start + n * h  # exactly: computed as start + k*h
+    assert np.array_equal(r.time, start + np.arange(n + 1) * h)
+    accumulated = start
+    for _ in range(n):
+        accumulated += h
+    assert accumulated != r.time[-1]  # what adding h up would have given
+    # the FMU was told t_k = start + k h at every step (it evaluates at t_k + h)
+    assert r["source.y"][-1] == math.sin(2 * math.pi * 0.01 * ((start + (n - 1) * h) + h))
+
+
+def test_output_interval_records_every_nth_step(chain, fmu_dir):
+    path = chain(extra="")
+    system = load_system(path, fmu_dir=fmu_dir, output_interval=0.05)
+    r = simulate(system)
+    np.testing.assert_allclose(r.time, np.arange(21) * 0.05, atol=1e-15)
+    full = simulate(load_system(path, fmu_dir=fmu_dir))
+    np.testing.assert_array_equal(r["integ.x"], full["integ.x"][::5])
+
+
+FAILING = """
+[components.gain]
+fmu = "TestGain.fmu"
+
+[components.integ]
+fmu = "TestIntegrator.fmu"
+
+[connections]
+"gain.y" = "integ.u"
+
+# 1e9 is beyond the gain input's maximum 1e6: the FMU refuses the step (fmi2Discard)
+[signals.command]
+kind = "table"
+time = [0.0, 0.05]
+value = [1.0, 1e9]
+interpolation = "hold"
+targets = "gain.u"
+
+[experiment]
+stop_time = 1.0
+step = 0.01
+
+[algorithm]
+method = "{method}"
+order = ["gain", "integ"]
+
+[record]
+variables = ["command", "gain.y", "integ.x"]
+"""
+
+
+@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
+def test_discard_stops_the_run_keeps_partial_results_and_frees_all(tmp_path, fmu_dir,
+                                                                   monkeypatch, method):
+    opened = []
+
+    def spy(*args, **kwargs):
+        slave = open_slave(*args, **kwargs)
+        opened.append(slave)
+        return slave
+
+    open_slave = master.open_slave
+    monkeypatch.setattr(master, "open_slave", spy)
+    path = write_system(tmp_path, FAILING.format(method=method))
+    r = simulate(load_system(path, fmu_dir=fmu_dir))
+    assert r.status == "discard at t=0.05"
+    assert not r.ok and r.failed_component == "gain"
+    assert "input u = 1000000000.0" in r.message and "[-1e+06, 1e+06]" in r.message
+    assert r.time[-1] == pytest.approx(0.05) and len(r.time) == 6
+    np.testing.assert_allclose(r["gain.y"][:5], 2.0)
+    assert r["command"][-1] == 1e9
+    assert len(opened) == 2 and all(s._freed for s in opened)
+    assert not any(Path(s.unzip_dir).exists() for s in opened)
+    assert r.status_line().startswith("system: discard at t=0.05 in gain: TestGain at t = 0.05")
+
+    written = r.write_outputs(tmp_path / "out")
+    data = read_csv(str(written["csv"]))
+    assert len(data) == 6 and data["time"][-1] == pytest.approx(0.05)
+    metrics = json.loads(written["metrics"].read_text())
+    assert metrics["status"] == "discard at t=0.05"
+    assert metrics["failed_component"] == "gain" and "input u" in metrics["message"]
+
+
+def test_failure_at_initialisation_is_reported(tmp_path, fmu_dir):
+    path = write_system(tmp_path, """
+        [components.source]
+        fmu = "TestSource.fmu"
+        parameters = { frequency = -1.0 }   # below the parameter's minimum 0
+
+        [experiment]
+        stop_time = 0.1
+        step = 0.01
+        """)
+    r = simulate(load_system(path, fmu_dir=fmu_dir))
+    assert r.status == "error at t=0" and r.failed_component == "source"
+    assert "frequency" in r.message
+    assert len(r.time) == 0
+
+
+def test_two_instances_of_one_fmu(tmp_path, fmu_dir):
+    path = write_system(tmp_path, """
+        [components.a]
+        fmu = "TestGain.fmu"
+        parameters = { k = 2.0, u = 1.5 }   # u: start value of an undriven input
+
+        [components.b]
+        fmu = "TestGain.fmu"
+        parameters = { k = 5.0 }
+
+        [connections]
+        "a.y" = "b.u"
+
+        [experiment]
+        stop_time = 0.05
+        step = 0.01
+
+        [record]
+        variables = ["a.u", "a.y", "b.y"]
+        """)
+    r = simulate(load_system(path, fmu_dir=fmu_dir))
+    assert r.ok
+    np.testing.assert_allclose(r["a.u"], 1.5)
+    np.testing.assert_allclose(r["b.y"], 15.0)
+
+
+def test_integer_and_boolean_inputs_and_outputs(tmp_path, logic_fmu):
+    path = write_system(tmp_path, f"""
+        [components.first]
+        fmu = "{logic_fmu}"
+
+        [components.second]
+        fmu = "{logic_fmu}"
+
+        [signals.count]
+        kind = "table"
+        time = [0.0, 0.02]
+        value = [3, 7]
+        interpolation = "hold"
+        targets = "first.count"
+
+        [signals.flag]
+        kind = "step"
+        initial = 0
+        final = 1
+        time = 0.03
+        targets = "first.flag"
+
+        [signals.x]
+        kind = "constant"
+        value = 2.5
+        targets = ["first.x", "second.x"]
+
+        [connections]
+        "first.doubled" = "second.count"
+        "first.negated" = "second.flag"
+
+        [experiment]
+        stop_time = 0.05
+        step = 0.01
+
+        [record]
+        variables = ["first.doubled", "first.negated", "first.y", "second.doubled",
+                     "second.negated", "second.y"]
+        """)
+    r = simulate(load_system(path))
+    assert r.ok, r.message
+    # at t_k the FMU has stepped with the inputs of t_(k-1)
+    np.testing.assert_array_equal(r["first.doubled"][1:], [6, 6, 14, 14, 14])
+    np.testing.assert_array_equal(r["first.negated"][1:], [1, 1, 1, 0, 0])
+    np.testing.assert_array_equal(r["first.y"][1:], [-2.5, -2.5, -2.5, 2.5, 2.5])
+    np.testing.assert_array_equal(r["second.doubled"][1:], [12, 12, 28, 28, 28])
+    np.testing.assert_array_equal(r["second.negated"][1:], [0, 0, 0, 1, 1])
+
+
+def test_quiet_when_stderr_is_not_a_terminal(chain, fmu_dir, capsys):
+    simulate(load_system(chain(), fmu_dir=fmu_dir))
+    assert capsys.readouterr().err == ""
+
+
+def test_simulate_accepts_a_path(chain, fmu_dir):
+    r = simulate(chain(), fmu_dir=fmu_dir, stop_time=0.1)
+    assert r.ok and r.time[-1] == pytest.approx(0.1)
+
+
+def test_a_real_controller_fmu_in_the_loop(tmp_path, fmu_dir):
+    """PitchADRC driven by signals (units checked), its rudder answering a pitch error."""
+    if not (fmu_dir / "PitchADRC.fmu").is_file():
+        pytest.skip("PitchADRC is not built")
+    path = write_system(tmp_path, """
+        [components.pitch]
+        fmu = "PitchADRC.fmu"
+        role = "pitch"
+
+        [signals.command]
+        kind = "step"
+        final = 0.02
+        time = 0.01
+        unit = "rad"
+        targets = "pitch.theta_ref"
+
+        [experiment]
+        stop_time = 0.1
+        step = 0.001
+
+        [record]
+        variables = ["command", "pitch.delta_h", "pitch.eso.z1"]
+
+        [metrics]
+        pitch = "pitch.eso.z1"
+        pitch_ref = "command"
+        rudder = "pitch.delta_h"
+        """)
+    r = simulate(load_system(path, fmu_dir=fmu_dir))
+    assert r.ok, r.message
+    assert r.units["pitch.delta_h"] == "rad" and r.units["command"] == "rad"
+    assert r["pitch.delta_h"][0] == 0.0 and r["pitch.delta_h"][-1] > 0.0  # nose-up rudder
+    assert [p.name for p in r.plot(tmp_path / "plots")] == ["attitude.png"]
