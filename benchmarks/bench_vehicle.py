@@ -7,7 +7,9 @@ that a chosen number of the 20 stations are wetted. The inputs change at every c
 a co-simulation where the cavity sends new geometry each macro step, so nothing carries
 over between calls. Columns: advance() with the six station arrays as separate inputs;
 with them packed in one (6, K) block (VehicleInputs.from_stations, what an FMU wrapper
-can hand over); and packed plus reading every output, as a wrapper does after each step.
+can hand over); packed plus reading every output, as a wrapper does after each step; and,
+for comparison, advance(1e-3) (ten RK4 steps on one set of inputs) per 1e-4 of simulated
+time, where the per-call preparation of the planing coefficients is shared.
 Each figure is the best of R runs of N calls: other processes on the machine only ever
 slow a run down. The first line calibrates the machine (one small numpy ufunc call).
 """
@@ -69,7 +71,7 @@ def best_of(fn: Callable[[], None], calls: int, repeat: int) -> float:
 
 
 def bench(params: VehicleParams, n_wet: int, calls: int, repeat: int, packed: bool,
-          read_outputs: bool) -> tuple[float, int]:
+          read_outputs: bool, duration: float = 1e-4) -> tuple[float, int]:
     variants = inputs_for(params, n_wet, packed)
     model = VehicleModel(params)
     model.initialize(variants[0])
@@ -79,13 +81,14 @@ def bench(params: VehicleParams, n_wet: int, calls: int, repeat: int, packed: bo
 
     def step() -> None:
         i = counter[0] = counter[0] + 1
-        if i % 400 == 0:  # stay near the initial pose, where the stations are wetted
+        if i * duration >= 0.04:  # stay near the initial pose, where the stations are wet
+            counter[0] = 0
             model.initialize(variants[0])
-        model.advance(1e-4, variants[i % N_VARIANTS])
+        model.advance(duration, variants[i % N_VARIANTS])
         if read_outputs:
             model.outputs()
 
-    return best_of(step, calls, repeat), wet
+    return best_of(step, calls, repeat) * 1e-4 / duration, wet
 
 
 def main() -> None:
@@ -101,14 +104,17 @@ def main() -> None:
     print("VehicleModel.advance(1e-4) = one RK4 step, new inputs every call, best of "
           f"{args.repeat} x {args.calls} calls")
     print(f"{'law':12s} {'wetted':>6s} {'separate us':>12s} {'packed us':>10s} "
-          f"{'+outputs us':>12s}")
+          f"{'+outputs us':>12s} {'1e-3 calls':>11s}")
     for law in ("paryshev", "logvinovich"):
         params = VehicleParams(planing_law=law)
         for n_wet in ((0, 4, 8, 20) if law == "paryshev" else (8,)):
             t_sep, wet = bench(params, n_wet, args.calls, args.repeat, False, False)
             t_pk, _ = bench(params, n_wet, args.calls, args.repeat, True, False)
             t_out, _ = bench(params, n_wet, max(args.calls // 4, 1), args.repeat, True, True)
-            print(f"{law:12s} {wet:6d} {t_sep:12.1f} {t_pk:10.1f} {t_out:12.1f}")
+            t_long, _ = bench(params, n_wet, max(args.calls // 10, 1), args.repeat, True, False,
+                              1e-3)
+            print(f"{law:12s} {wet:6d} {t_sep:12.1f} {t_pk:10.1f} {t_out:12.1f} "
+                  f"{t_long:11.1f}")
 
 
 if __name__ == "__main__":

@@ -30,8 +30,8 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .results import Result
-from .slave import Slave, initialize, open_slave
-from .system import System, load_system, split_name, start_value
+from .slave import Slave, open_slave
+from .system import System, load_system, start_value
 
 _CHUNK = 2048  # macro steps per block of precomputed signal values / progress update
 _STATUS_LABEL = {2: "discard", 3: "error", 4: "error"}
@@ -449,43 +449,85 @@ def _progress_bar(enabled: bool, total: int, name: str) -> Any:
                 leave=False)
 
 
+INIT_SWEEPS = 8
+"""Most Gauss-Seidel sweeps over the components in initialisation mode."""
+
+
 def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
                 layout: _Layout, buf: np.ndarray) -> _Failure | None:
-    """Initialise in the declared order, each FMU seeing what the earlier ones computed.
+    """Initialise every FMU with the others' initial outputs, loops included.
 
-    An input driven by a component initialised later (a loop) keeps its start value during
-    initialisation: our FMUs compute their outputs only when initialisation ends.
+    All FMUs enter initialisation mode with their parameters and input start values; then
+    sweeps in the declared order set each FMU's connected inputs from the current outputs
+    (read in initialisation mode, where FMI 2.0 allows them as initial unknowns) until no
+    output changes, so that, say, the Cavity builds its initial cavity where the Vehicle's
+    cavitator really is. An FMU whose outputs are not available before initialisation ends
+    simply passes its start values on. Then every FMU leaves initialisation mode.
     """
     start = system.start_time
-    done: set[str] = set()
+    t_label = f"error at t={_format_time(start)}"
+
+    def failed(name: str, err: Exception | None = None) -> _Failure | None:
+        slave = slaves[name]
+        bad = [text for status, text in slave.messages if status in ("error", "fatal")]
+        if err is None and not bad:
+            return None
+        return _Failure(t_label, name, (bad[-1] if bad else "") or slave.last_error()
+                        or str(err))
+
+    inputs: dict[str, list[tuple[str, str, str]]] = {}
     for plan in plans:
         name = plan.name
         comp = system.components[name]
         slave = slaves[name]
         values = dict(comp.parameters)
+        inputs[name] = []
         for v in comp.description.modelVariables:
             if v.causality != "input":
                 continue
             driver = system.driver_of(f"{name}.{v.name}")
-            if driver is None:
-                continue
-            kind, source = driver
-            if kind == "signal" or split_name(source)[0] in done:
-                values[v.name] = _as_type(v.type, buf[layout.slot[source]])
+            if driver is not None:
+                inputs[name].append((v.name, v.type, driver[1]))
             elif v.name not in values and start_value(v) is not None:
                 values[v.name] = start_value(v)
-        t_label = f"error at t={_format_time(start)}"
         try:
-            initialize(slave, start_time=start, stop_time=system.stop_time, values=values)
+            slave.fmu.setupExperiment(startTime=start, stopTime=system.stop_time)
+            slave.fmu.enterInitializationMode()
+            if values:
+                slave.set(values)
         except FMICallException as err:
-            return _Failure(t_label, name, slave.last_error() or str(err))
-        bad = [text for status, text in slave.messages if status in ("error", "fatal")]
-        if bad:
-            return _Failure(t_label, name, bad[-1])
+            return failed(name, err)
+        if (failure := failed(name)) is not None:
+            return failure
+
+    # the first outputs come from each FMU's own start values, so that no FMU is handed the
+    # zeros of a buffer that nobody has written yet
+    for plan in plans:
         try:
             plan.read_outputs(0)
         except _StepFailure as err:
-            return _Failure(t_label, name,
-                            slave.last_error() or f"{err.function} returned {err.status}")
-        done.add(name)
+            return failed(plan.name, err)
+    previous = buf.copy()
+    for _ in range(INIT_SWEEPS):
+        for plan in plans:
+            name = plan.name
+            try:
+                slaves[name].set({var: _as_type(kind, buf[layout.slot[source]])
+                                  for var, kind, source in inputs[name]})
+                plan.read_outputs(0)
+            except (FMICallException, _StepFailure) as err:
+                return failed(name, err)
+        if np.array_equal(buf, previous, equal_nan=True):
+            break
+        previous = buf.copy()
+
+    for plan in plans:
+        name = plan.name
+        try:
+            slaves[name].fmu.exitInitializationMode()
+            plan.read_outputs(0)
+        except (FMICallException, _StepFailure) as err:
+            return failed(name, err)
+        if (failure := failed(name)) is not None:
+            return failure
     return None

@@ -54,8 +54,6 @@ class VehicleModel:
         table[pl.T_RB] = rb
         table[pl.T_RB_SLOPE] = slope
         table[pl.T_SIGMA_B] = 2.0 * slope / rb
-        table[pl.T_ONE] = 1.0
-        table[pl.T_X2] = x * x
         self._table = table
         self._inputs_rows = table[pl.T_R:pl.T_AZ + 1]  # the six station inputs, in order
         self._stage = np.empty_like(self._inputs_rows)
@@ -91,6 +89,7 @@ class VehicleModel:
         self._step = 0
         self._t0 = float(p.initial_time)
         self._initialized = True
+        self._out = None
         try:
             self._take(inputs if inputs is not None else VehicleInputs.no_contact(p))
         except (ModelInputError, ModelValidityError):
@@ -114,17 +113,23 @@ class VehicleModel:
         self._integrate(n)
 
     def _take(self, inputs: VehicleInputs) -> None:
-        """Load and freeze new inputs, or leave the previous ones in place on error."""
+        """Check, load and freeze new inputs; on error leave the previous ones in place.
+        Inputs equal to the last ones keep the frozen coefficients (they would come out
+        bit-identical), unless a sloping section makes them depend on the state."""
+        controls, block = self._checked(inputs)
+        if (self._prepared and not self._cone and controls == tuple(self._controls.tolist())
+                and np.array_equal(block, self._inputs_rows)):
+            return
         old_rows, old_controls = self._inputs_rows.copy(), self._controls.copy()
+        self._controls[:] = controls
+        self._inputs_rows[:] = block
+        self._out = None
         try:
-            self._load(inputs)
-            self._out = None
             self._prepare()
         except (ModelInputError, ModelValidityError):
             self._inputs_rows[:] = old_rows
             self._controls[:] = old_controls
             self._prepared = False
-            self._out = None
             raise
 
     # ------------------------------------------------------------------ state
@@ -184,8 +189,8 @@ class VehicleModel:
                                   f"the internal step dt = {dt!r} s")
         return n
 
-    def _load(self, inputs: VehicleInputs) -> None:
-        """Check the inputs (before touching anything) and copy them into the table."""
+    def _checked(self, inputs: VehicleInputs) -> tuple[tuple[float, ...], np.ndarray]:
+        """The inputs as (controls, (6, K) station block), or ModelInputError."""
         dh, dv, sigma, thrust = (inputs.delta_h, inputs.delta_v, inputs.sigma, inputs.thrust)
         try:
             controls = (float(dh), float(dv), float(sigma), float(thrust))
@@ -206,8 +211,7 @@ class VehicleModel:
         # slow path below then names)
         if not math.isfinite(float(block.sum())):
             self._name_non_finite(block)
-        self._controls[:] = controls
-        self._inputs_rows[:] = block
+        return controls, block
 
     def _stack_stations(self, inputs: VehicleInputs) -> np.ndarray:
         k = self.n_stations
@@ -367,6 +371,7 @@ class VehicleModel:
         return rhs
 
     def _integrate(self, n: int) -> None:
+        self._out = None
         h = self.params.dt
         h2 = 0.5 * h
         h6 = h / 6.0
@@ -466,6 +471,10 @@ class VehicleModel:
             "total_force": total_f,
             "total_moment": total_m,
             "wetted_sections": int(np.count_nonzero(h > 0.0)),
+            # l_bc >= R_cav + R_body: the section is wholly outside the cavity, where the
+            # planing formulas are extrapolated (not an error: the paper runs through it)
+            "outside_sections": int(np.count_nonzero(
+                self._table[pl.T_L] >= self._table[pl.T_R] + self._table[pl.T_RB])),
         }
         return self._out
 
@@ -666,6 +675,12 @@ class VehicleModel:
         """Number of stations with h > 0."""
         return self._get("wetted_sections")
 
+    @property
+    def outside_sections(self) -> int:
+        """Number of stations wholly outside the cavity (l_bc >= R_cav + R_body), where the
+        planing formulas are extrapolated."""
+        return self._get("outside_sections")
+
     def _get(self, name: str) -> Any:
         out = self._outputs()
         value = out[name] if name in out else self._section_outputs()[name]
@@ -715,5 +730,6 @@ OUTPUTS: tuple[str, ...] = (
     "total_force",
     "total_moment",
     "wetted_sections",
+    "outside_sections",
 )
 """Names of the derived outputs (evaluated at the current state and the last inputs)."""

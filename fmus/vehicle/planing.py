@@ -128,11 +128,11 @@ def logvinovich_force(rho: float, r_body: float, eps: float, h: float,
 # Rows of the per-station table that model.py fills once per advance() and planing reads:
 # body constants (filled at construction), the six cavity inputs in VehicleInputs order,
 # their gradients along s, and the derived geometry.
-(T_X, T_RHO_AREA, T_RB, T_RB_SLOPE, T_SIGMA_B, T_ONE, T_X2,
+(T_X, T_RHO_AREA, T_RB, T_RB_SLOPE, T_SIGMA_B,
  T_R, T_RD, T_OY, T_OZ, T_AY, T_AZ,
  T_R_S, T_RD_S, T_OY_S, T_OZ_S, T_EPS_S, T_R_SS,
- T_EPS, T_H, T_L) = range(22)
-N_TABLE_ROWS = 22
+ T_EPS, T_H, T_L) = range(20)
+N_TABLE_ROWS = 20
 
 # The force of one section, along y_m and z_m, is a quadratic form in the plane velocities
 # (V_y, V_z, V_R, 1) (1 for the linear terms): F_axis = sum_ab A_axis[a, b] V_a V_b. Its
@@ -169,7 +169,7 @@ class ParyshevForm:
     wz): the plane velocities (V_y, V_z, V_R, 1) = L z are linear in z and the force along
     y_m, z_m is a quadratic form in them. `prepare` sums the sections into q (4, 36), so
     that the generalized force (Fy, Fz, My, Mz) about the centre of mass is q (z z^T) +
-    vx (...) + dvx ax: two numpy calls per RK4 stage. Dry sections get zero weight.
+    vx (...) + dvx ax: two numpy calls per RK4 stage.
     Not included: the acceleration-proportional reaction -M_a dw/dt, returned as `mass4`
     (4x4 on (dvy, dvz, dwy, dwz)) for the mass matrix, and `ax`, the coefficient of dvx,
     which the model knows first because the planing force has no axial component.

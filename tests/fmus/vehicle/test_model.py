@@ -83,6 +83,24 @@ def test_substeps_equal_single_steps_bit_for_bit() -> None:
     assert a.time == b.time == pytest.approx(1e-3, rel=1e-15)
 
 
+def test_repeated_inputs_give_the_same_run() -> None:
+    """Equal inputs reuse the frozen coefficients; the run must not notice."""
+    p = VehicleParams()
+    a, b = VehicleModel(p), VehicleModel(p)
+    a.initialize()
+    b.initialize()
+    inputs = _planing_inputs(p)
+    for _ in range(5):
+        a.advance(1e-4, inputs)
+        b.advance(1e-4, _planing_inputs(p))  # equal values, new arrays
+        b.evaluate(_planing_inputs(p, t=0.3))
+        b.evaluate(_planing_inputs(p))
+    assert np.array_equal(a.get_state()["y"], b.get_state()["y"])
+    assert a.outputs().keys() == b.outputs().keys()
+    assert a.section_force_y == pytest.approx(b.section_force_y, rel=0, abs=0)
+    assert a.total_force == pytest.approx(b.total_force, rel=0, abs=0)
+
+
 def test_time_is_counted_not_accumulated() -> None:
     m = VehicleModel(VehicleParams(initial_time=2.0))
     m.initialize()
@@ -241,6 +259,7 @@ def test_outputs_are_consistent() -> None:
     m.initialize()
     m.advance(1e-3, _planing_inputs(p))
     assert m.wetted_sections == int(np.count_nonzero(m.section_immersion))
+    assert m.outside_sections == 0
     assert m.velocity_launch == pytest.approx(m.rotation @ m.velocity_body)
     assert m.cavitator_position == pytest.approx(m.position + m.rotation[:, 0] * 0.5)
     v = m.velocity_body
@@ -251,3 +270,27 @@ def test_outputs_are_consistent() -> None:
     assert m.planing_moment[2] == pytest.approx(float(x @ m.section_force_y), rel=1e-12)
     assert m.planing_moment[1] == pytest.approx(-float(x @ m.section_force_z), rel=1e-12)
     assert m.depth == -m.position[1]
+
+
+def test_initialize_resets_the_outputs() -> None:
+    p = VehicleParams()
+    m = VehicleModel(p)
+    inputs = _planing_inputs(p)
+    m.initialize(inputs)
+    first = m.outputs()
+    m.advance(1e-2, inputs)
+    assert m.outputs()["position"][0] > 0.5
+    m.initialize(inputs)
+    again = m.outputs()
+    assert all(np.array_equal(np.asarray(first[k]), np.asarray(again[k])) for k in first)
+
+
+def test_sections_outside_the_cavity_are_counted() -> None:
+    p = VehicleParams()
+    m = VehicleModel(p)
+    k = p.n_stations
+    z = np.zeros(k)
+    off = np.linspace(0.03, 0.14, k)  # the last stations lie below the whole cavity
+    m.initialize(VehicleInputs(0.0, 0.0, 0.0, np.full(k, 0.08), z, off, z, z, z))
+    assert m.outside_sections == int(np.count_nonzero(off >= 0.13)) > 0
+    assert m.wetted_sections == k

@@ -204,20 +204,25 @@ def test_model_planing_is_isotropic_about_the_axis() -> None:
     assert b.planing_moment[1:] == pytest.approx(rot @ a.planing_moment[1:], rel=1e-10)
 
 
-@pytest.mark.parametrize("frame", ["water_plane", "station"])
-def test_fast_form_equals_reference_sections(frame: str) -> None:
+@pytest.mark.parametrize("frame, stations", [
+    ("water_plane", None), ("station", None),
+    ("water_plane", section_centres(16, 0.2, 0.6)),  # 4 of them on the cone
+])
+def test_fast_form_equals_reference_sections(frame: str, stations: tuple | None) -> None:
     """The quadratic form that drives the integration (planing totals = remainder of
     m (dv/dt + w x v)) and the readable per-section formulas (at the same accelerations,
     so including the added-mass reaction) give the same loads."""
     rng = np.random.default_rng(3)
     p = VehicleParams(planing_frame=frame, initial_velocity=(68.0, 1.5, -0.7),
                       initial_omega=(0.7, -1.1, 2.3), initial_attitude=(0.2, -0.1, 0.3))
+    if stations is not None:
+        p = replace(p, station_s=stations)
     m = VehicleModel(p)
     m.initialize()
     st = np.asarray(p.station_s)
     m.evaluate(VehicleInputs(
-        0.03, -0.02, 0.04, 0.075 + 0.01 * np.sin(4 * st), 0.3 * np.cos(5 * st),
-        0.02 + 0.05 * (st - 0.3) + 0.002 * rng.normal(size=st.size),
+        0.03, -0.02, 0.04, m.body_radius + 0.025 + 0.01 * np.sin(4 * st), 0.3 * np.cos(5 * st),
+        0.03 + 0.05 * (st - st[0]) + 0.002 * rng.normal(size=st.size),
         -0.01 + 0.03 * (st - 0.3)**2, 0.5 * np.sin(st), -0.3 * np.cos(2 * st)))
     assert m.wetted_sections >= 5
     x = 0.5 - np.asarray(p.station_s)
@@ -284,3 +289,20 @@ def test_normal_velocity_is_the_rate_of_l_bc(frame: str) -> None:
         doy, doz = np.polyfit(st, oy, 1)[0], np.polyfit(st, oz, 1)[0]
         rate = rate + v[0] * (oy * doy + oz * doz) / l_bc(now)
     assert m.section_normal_velocity[wet] == pytest.approx(rate[wet], rel=1e-6, abs=1e-9)
+
+
+def test_logvinovich_needs_a_wet_transom() -> None:
+    p = VehicleParams(planing_law="logvinovich", gravity=0.0)
+    m = VehicleModel(p)
+    m.initialize()
+    k = p.n_stations
+    z = np.zeros(k)
+    off = np.where(np.arange(k) < 5, 0.04, 0.0)  # only the five forward sections touch
+    m.evaluate(VehicleInputs(0.0, 0.0, 0.0, np.full(k, 0.08), z, off, z, np.full(k, -0.5), z))
+    assert m.wetted_sections == 5
+    assert m.planing_force == pytest.approx(np.zeros(3), abs=0.0)
+    paryshev = VehicleModel(replace(p, planing_law="paryshev"))
+    paryshev.initialize()
+    paryshev.evaluate(VehicleInputs(0.0, 0.0, 0.0, np.full(k, 0.08), z, off, z,
+                                    np.full(k, -0.5), z))
+    assert abs(paryshev.planing_force[1]) > 1.0  # the same sections do carry a force

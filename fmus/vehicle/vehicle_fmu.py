@@ -1,0 +1,176 @@
+"""Vehicle FMU: the 6-DOF supercavitating vehicle (paper Section 2.2) over `VehicleModel`.
+
+The station inputs (cavity radius, its rate, axis offset and axis velocity at each of the K
+stations) sit in one contiguous block of the FMU's storage, which the model reads as its
+(6, K) station array without copying. Outputs are those at the end of the step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..common.fmu_base import SupercavSlave
+from ..common.variables import Var
+from .model import VehicleModel
+from .params import VehicleInputs, VehicleParams
+
+_D = VehicleParams()
+K = len(_D.station_s)
+_NO_CONTACT = VehicleInputs.no_contact(_D)
+
+# (FMU name, unit, description, start values): in the order of params.STATION_FIELDS
+_STATIONS = (
+    ("station[{}].radius", "m", "cavity radius at the station", _NO_CONTACT.station_radius),
+    ("station[{}].radius_rate", "m/s", "rate of the cavity radius following the station",
+     _NO_CONTACT.station_radius_rate),
+    ("station[{}].offset.y", "m", "cavity centre minus body axis, body y",
+     _NO_CONTACT.station_offset_y),
+    ("station[{}].offset.z", "m", "cavity centre minus body axis, body z",
+     _NO_CONTACT.station_offset_z),
+    ("station[{}].axis_velocity.y", "m/s", "velocity of the cavity centre line, body y",
+     _NO_CONTACT.station_axis_velocity_y),
+    ("station[{}].axis_velocity.z", "m/s", "velocity of the cavity centre line, body z",
+     _NO_CONTACT.station_axis_velocity_z),
+)
+
+# (FMU name, unit, description, model output key, component index or None)
+_OUTPUTS: list[tuple[str, str, str, str, int | None]] = []
+for _name, _unit, _desc, _key in (
+        ("position", "m", "position of the centre of mass, launch frame", "position"),
+        ("velocity", "m/s", "velocity of the centre of mass, body frame", "velocity_body"),
+        ("velocity_launch", "m/s", "velocity of the centre of mass, launch frame",
+         "velocity_launch"),
+        ("omega", "rad/s", "angular velocity, body frame (z: pitch rate)", "omega"),
+        ("cavitator.position", "m", "cavitator centre, launch frame", "cavitator_position"),
+        ("cavitator.velocity", "m/s", "cavitator centre velocity, launch frame",
+         "cavitator_velocity"),
+        ("cavitator.force", "N", "cavitator force, body frame", "cavitator_force"),
+        ("planing.force", "N", "planing force, body frame", "planing_force"),
+        ("planing.moment", "N.m", "planing moment about the centre of mass, body frame",
+         "planing_moment"),
+        ("gravity.force", "N", "weight, body frame", "gravity_force"),
+        ("force", "N", "total external force, body frame", "total_force"),
+        ("moment", "N.m", "total external moment about the centre of mass, body frame",
+         "total_moment")):
+    for _i, _c in enumerate("xyz"):
+        _OUTPUTS.append((f"{_name}.{_c}", _unit, _desc, _key, _i))
+for _i, _a in enumerate(("phi", "theta", "psi")):
+    _OUTPUTS.append((f"attitude.{_a}", "rad", "attitude (roll, pitch, yaw)", "attitude", _i))
+_OUTPUTS += [
+    ("alpha", "rad", "angle of attack atan2(-v_y, v_x)", "alpha", None),
+    ("beta", "rad", "sideslip asin(v_z / |v|)", "beta", None),
+    ("speed", "m/s", "speed of the centre of mass", "speed", None),
+    ("thrust", "N", "axial thrust", "thrust", None),
+]
+
+_REAL_PARAMETERS = (
+    ("mass", "kg", "vehicle mass"),
+    ("body_diameter", "m", "body diameter"),
+    ("body_length", "m", "body length"),
+    ("cavitator_diameter", "m", "disk cavitator diameter"),
+    ("cx0", "1", "cavitator drag coefficient at sigma = 0 (Cx = Cx0 (1 + sigma))"),
+    ("cavitator_s", "m", "cavitator position along the axis"),
+    ("cg_s", "m", "centre of mass, aft of the cavitator"),
+    ("gc_s", "m", "geometric centre, aft of the cavitator"),
+    ("rho", "kg/m3", "water density"),
+    ("gravity", "m/s2", "gravitational acceleration"),
+    ("dt", "s", "internal RK4 step"),
+)
+_VECTOR_PARAMETERS = (
+    ("inertia", "kg.m2", "principal moments of inertia about the centre of mass", "xyz"),
+    ("initial_position", "m", "initial position of the centre of mass, launch frame", "xyz"),
+    ("initial_velocity", "m/s", "initial velocity, body frame", "xyz"),
+    ("initial_attitude", "rad", "initial attitude", ("phi", "theta", "psi")),
+    ("initial_omega", "rad/s", "initial angular velocity, body frame", "xyz"),
+)
+
+
+class Vehicle(SupercavSlave):
+    MODEL_NAME = "Vehicle"
+    DESCRIPTION = ("6-DOF supercavitating vehicle: gravity, cavitator force from the two "
+                   "rudder angles, Paryshev planing force per body section, RK4")
+    STEP_SIZE = 1e-4
+    VARIABLES = (
+        Var("delta_h", "input", "rad", "horizontal cavitator rudder (positive nose up)", 0.0,
+            min=-1.6, max=1.6),
+        Var("delta_v", "input", "rad", "vertical cavitator rudder", 0.0, min=-1.6, max=1.6),
+        Var("sigma", "input", "1", "cavitation number of the cavity (for Cx)", 0.03,
+            min=0.0, max=10.0),
+        Var("thrust_input", "input", "N", "axial thrust when thrust_mode = 'input'", 0.0,
+            min=-1e7, max=1e7),
+        *(Var(name, "input", unit, desc, tuple(start.tolist()), size=K, min=-1e4, max=1e4)
+          for name, unit, desc, start in _STATIONS),
+        *(Var(name, "output", unit, desc) for name, unit, desc, _, _ in _OUTPUTS),
+        Var("depth", "output", "m", "depth of the centre of mass (positive down)"),
+        Var("depth_rate", "output", "m/s", "rate of depth (positive going down)"),
+        Var("planing.wetted_sections", "output", "1", "number of wetted sections", 0),
+        Var("section[{}].immersion", "output", "m", "immersion depth h of the section "
+            "(0 when dry)", size=K),
+        *(Var(name, "parameter", unit, desc, getattr(_D, name), min=0.0 if name not in (
+            "cavitator_s", "cg_s", "gc_s") else None) for name, unit, desc in _REAL_PARAMETERS),
+        *(Var(name + ".{}", "parameter", unit, desc, tuple(float(x) for x in getattr(_D, name)),
+              components=comps) for name, unit, desc, comps in _VECTOR_PARAMETERS),
+        Var("station[{}].s", "parameter", "m", "station position aft of the cavitator",
+            tuple(_D.station_s), size=K, min=0.0),
+        Var("planing_law", "parameter", "1", "'paryshev' (default) or 'logvinovich' (steady "
+            "law, for cross-checks)", _D.planing_law),
+        Var("planing_frame", "parameter", "1", "frame of the planing momentum derivative",
+            _D.planing_frame),
+        Var("thrust_mode", "parameter", "1", "'cancel_drag' (thrust equals the cavitator "
+            "drag: constant speed) or 'input'", _D.thrust_mode),
+    )
+
+    def create_model(self) -> VehicleModel:
+        params = VehicleParams(
+            **{name: self.value(name) for name, _, _ in _REAL_PARAMETERS},
+            **{name: tuple(self.view(name + ".{}").tolist())
+               for name, *_ in _VECTOR_PARAMETERS},
+            station_s=tuple(self.view("station[{}].s").tolist()),
+            planing_law=self.value("planing_law"), planing_frame=self.value("planing_frame"),
+            thrust_mode=self.value("thrust_mode"))
+        model = VehicleModel(params)
+        first = self.blocks[_STATIONS[0][0]].start
+        block = self.real[first:first + 6 * K].reshape(6, K)  # a view of the inputs
+        self._inputs = VehicleInputs.from_stations(0.0, 0.0, 0.0, block)
+        self._vr_controls = [self.vr[n] for n in ("delta_h", "delta_v", "sigma",
+                                                   "thrust_input")]
+        self._outs = [(self.vr[name], key, i) for name, _, _, key, i in _OUTPUTS]
+        self._vr_depth = self.vr["depth"]
+        self._vr_depth_rate = self.vr["depth_rate"]
+        self._vr_wetted = self.vr["planing.wetted_sections"]
+        self._immersion = self.view("section[{}].immersion")
+        self._refresh_controls()
+        model.initialize(self._inputs)
+        return model
+
+    def _refresh_controls(self) -> None:
+        real, inputs = self.real, self._inputs
+        dh, dv, sigma, thrust = (float(real[vr]) for vr in self._vr_controls)
+        inputs.delta_h, inputs.delta_v, inputs.sigma, inputs.thrust = dh, dv, sigma, thrust
+
+    def initialize_outputs(self) -> None:
+        self._publish()
+
+    def _publish(self) -> None:
+        out = self.model.outputs(sections=False)
+        real = self.real
+        for vr, key, i in self._outs:
+            value = out[key]
+            real[vr] = value if i is None else value[i]
+        real[self._vr_depth] = out["depth"]
+        real[self._vr_depth_rate] = -out["velocity_launch"][1]
+        self.other[self._vr_wetted] = int(out["wetted_sections"])
+        self._immersion[:] = out["section_immersion"]
+
+    def step(self, time: float, dt: float) -> None:
+        self._refresh_controls()
+        self.model.advance(dt, self._inputs)
+        self._publish()
+
+    def get_model_state(self) -> dict[str, Any]:
+        return self.model.get_state()
+
+    def set_model_state(self, state: Any) -> None:
+        self.model.set_state({k: np.asarray(v) for k, v in state.items()})
