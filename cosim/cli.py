@@ -212,7 +212,40 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         if not paths:
             raise FileNotFoundError(f"no FMUs in {folder} (build them with `supercav build`)")
     problems = validate_paths(paths)
-    return 0 if problems == 0 else 1
+    return min(problems, 125)  # the exit status is the number of problems
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from fmus.cavity.sweep import run_sweep
+    from fmus.cavity.sweep_plot import plot_sweep
+
+    out = Path(args.out)
+    csv_path = run_sweep(out)
+    png_path = out / "cavity_sweep.png"
+    plot_sweep(csv_path, png_path)
+    print(f"wrote {csv_path}, {png_path}")
+    return 0
+
+
+def _cmd_train_dqn(args: argparse.Namespace) -> int:
+    from .rl.train_dqn import main as train_main
+
+    rest = args.train_args
+    return train_main(rest[1:] if rest[:1] == ["--"] else rest)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import run_report
+
+    index = run_report(Path(args.out), fmu_dir=_fmu_dir(args), quick=args.quick)
+    print(f"wrote {index}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_benchmarks
+
+    return run_benchmarks(args.names, quick=args.quick)
 
 
 # ------------------------------------------------------------------------------ parser
@@ -280,10 +313,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("fmus", nargs="*", help="FMU files or names (default: all in the folder)")
     p.add_argument("--fmu-dir", help="FMU folder (default $SUPERCAV_FMU_DIR or build/fmus)")
     p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("sweep", help="parameter sweeps of a model (cavity: paper Fig. 10)")
+    p.add_argument("model", choices=("cavity",), help="the model to sweep")
+    p.add_argument("--out", default="results/sweep", metavar="DIR", help="output folder")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("train-dqn", help="train the DQN ventilation controller (needs the "
+                                         "train extra: torch, gymnasium)", add_help=False)
+    p.add_argument("train_args", nargs=argparse.REMAINDER,
+                   help="options of the training script (see `supercav train-dqn --help`)")
+    p.set_defaults(func=_cmd_train_dqn)
+
+    p = sub.add_parser("report", help="regenerate every figure and number of the paper's "
+                                      "Section 5 into a report")
+    p.add_argument("--out", default="report", metavar="DIR", help="output folder")
+    p.add_argument("--fmu-dir", help="FMU folder (default $SUPERCAV_FMU_DIR or build/fmus)")
+    p.add_argument("--quick", action="store_true",
+                   help="shortened runs, for a smoke test (numbers are not the paper's)")
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("bench", help="run the benchmarks and print their table")
+    p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
+    p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
+    p.set_defaults(func=_cmd_bench)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["train-dqn"]:  # every option belongs to the training script
+        argv = ["train-dqn", "--", *argv[1:]]
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

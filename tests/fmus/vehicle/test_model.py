@@ -290,7 +290,7 @@ def test_sections_outside_the_cavity_are_counted() -> None:
     m = VehicleModel(p)
     k = p.n_stations
     z = np.zeros(k)
-    off = np.linspace(0.03, 0.14, k)  # the last stations lie below the whole cavity
+    off = np.linspace(0.035, 0.14, k)  # the last stations lie below the whole cavity
     m.initialize(VehicleInputs(0.0, 0.0, 0.0, np.full(k, 0.08), z, off, z, z, z))
     assert m.outside_sections == int(np.count_nonzero(off >= 0.13)) > 0
     assert m.wetted_sections == k
