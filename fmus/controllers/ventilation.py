@@ -23,6 +23,8 @@ from typing import Literal
 
 import numpy as np
 
+from ..cavity import correlations
+from ..cavity.leakage import reentrant_jet_flow
 from ..common import constants as c
 from ..common.errors import ModelInputError
 from .pid import AntiWindup, check_anti_windup, default_tracking_time, integral_update
@@ -59,23 +61,24 @@ def steady_ventilation_flow(depth: float, speed: float, cavity_length: float,
             f"steady_ventilation_flow: speed = {speed!r} m/s and cavity_length = "
             f"{cavity_length!r} m must be > 0"
         )
+    # the design estimate uses Savchenko's correlation and the cavity model's leakage law
+    # (fmus.cavity: one source for each equation), not the plant's own slice law
     dn = c.CAVITATOR_DIAMETER
-    sigma_c = 1.92 / (cavity_length / dn + 3.0)
-    q = 0.5 * c.RHO_WATER * speed * speed
+    sigma_c = correlations.sigma_for_savchenko_length(cavity_length, dn)
     p_inf = c.ambient_pressure(depth)
-    sigma_v = (p_inf - c.P_VAPOUR) / q
+    sigma_v = correlations.cavitation_number(p_inf, c.P_VAPOUR, speed)
     if sigma_v <= sigma_c:
         return 0.0
     if area == "mid_section":
-        dc = dn * math.sqrt(c.cavitator_drag_coefficient(sigma_c) / sigma_c)
+        dc = correlations.savchenko_diameter(sigma_c, dn)
         s_ref = 0.25 * math.pi * dc * dc
     elif area == "cavitator":
         s_ref = c.CAVITATOR_AREA
     else:
         raise ModelInputError(f"steady_ventilation_flow: area = {area!r} must be "
                               "'mid_section' or 'cavitator'")
-    leakage = gamma * speed * s_ref * (sigma_v / sigma_c - 1.0)
-    p_gas = p_inf - sigma_c * q - c.P_VAPOUR
+    leakage = reentrant_jet_flow(speed, s_ref, sigma_v, sigma_c, gamma)
+    p_gas = correlations.cavity_pressure(sigma_c, p_inf, speed) - c.P_VAPOUR
     return max(p_gas, 0.0) * leakage / (c.R_AIR * c.T_GAS)
 
 
