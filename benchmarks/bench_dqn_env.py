@@ -68,24 +68,30 @@ def replay_env(env: CavityLengthEnv, seeds: list[int], episodes: list[list[int]]
 
 
 def replay_bare(env: CavityLengthEnv, seeds: list[int], episodes: list[list[int]]) -> float:
-    """The same flights as bare advance() calls (no level-off split, no observation)."""
+    """The same flights as bare advance() calls: the depth held within the env's limits at
+    each decision (the env splits the step at a level-off instead), no observation."""
     cfg, params = env.config, env.cavity_params
+    lo, hi = cfg.depth_limits
     starts = [env.reset(seed=s)[1] for s in seeds]
     t0 = time.perf_counter()
     for start, actions in zip(starts, episodes, strict=True):
         model = CavityModel(params)
         speed, depth, rate = start["speed"], start["depth"], start["depth_rate"]
-        vx = math.sqrt(speed ** 2 - rate ** 2)
-        inputs = CavityInputs(cavitator_position=np.array([0.0, -depth, 0.0]),
-                              cavitator_velocity=np.array([vx, -rate, 0.0]),
-                              attitude=np.array([0.0, math.atan2(-rate, vx), 0.0]),
-                              ventilation_mass_flow=start["mass_flow"])
-        model.initialize(inputs)
-        for k, a in enumerate(actions):
-            t = k * cfg.decision_interval
-            inputs.cavitator_position = np.array([vx * t, -(depth + rate * t), 0.0])
-            inputs.ventilation_mass_flow = float(LEVELS[a])
+        inputs = CavityInputs(ventilation_mass_flow=start["mass_flow"])
+        x = 0.0
+        for k in range(len(actions) + 1):
+            w = rate if (lo < depth or rate > 0.0) and (depth < hi or rate < 0.0) else 0.0
+            vx = math.sqrt(speed ** 2 - w ** 2)
+            inputs.cavitator_position = np.array([x, -depth, 0.0])
+            inputs.cavitator_velocity = np.array([vx, -w, 0.0])
+            inputs.attitude = np.array([0.0, math.atan2(-w, vx), 0.0])
+            if k == 0:
+                model.initialize(inputs)
+                continue
+            inputs.ventilation_mass_flow = float(LEVELS[actions[k - 1]])
             model.advance(cfg.decision_interval, inputs)
+            x += vx * cfg.decision_interval
+            depth = min(max(depth + w * cfg.decision_interval, lo), hi)
     return time.perf_counter() - t0
 
 
@@ -132,20 +138,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--cavity-dt", type=float, default=5e-4)
     p.add_argument("--accuracy", action="store_true")
+    p.add_argument("--repeat", type=int, default=3, help="timing repetitions (best kept)")
     p.add_argument("--policy", type=Path, default=POLICY)
     args = p.parse_args(argv)
 
     seeds = list(range(100, 100 + args.episodes))
     env = CavityLengthEnv(cavity_dt=args.cavity_dt)
     episodes = record(env, seeds)
-    wall_env, steps, _ = replay_env(env, seeds, episodes)
-    wall_bare = replay_bare(env, seeds, episodes)
+    # alternate the two and keep the best of each: the machine may be shared
+    walls_env, walls_bare = [], []
+    for _ in range(args.repeat):
+        wall, steps, _ = replay_env(env, seeds, episodes)
+        walls_env.append(wall)
+        walls_bare.append(replay_bare(env, seeds, episodes))
+    wall_env, wall_bare = min(walls_env), min(walls_bare)
     sim = steps * env.config.decision_interval
     print(f"env (cavity dt {args.cavity_dt:g} s, decision {env.config.decision_interval:g} s): "
           f"{steps} steps = {sim:.1f} s simulated in {wall_env:.2f} s -> "
           f"{steps / wall_env:.0f} steps/s ({sim / wall_env:.1f} x real time)")
     print(f"bare CavityModel.advance loop, same flights: {wall_bare:.2f} s -> "
-          f"{steps / wall_bare:.0f} steps/s; env / bare wall time = {wall_env / wall_bare:.3f}")
+          f"{steps / wall_bare:.0f} steps/s; env / bare wall time = {wall_env / wall_bare:.3f} "
+          f"(best of {args.repeat})")
     if args.accuracy:
         accuracy(seeds, [args.cavity_dt, 1e-3])
     training_metadata(args.policy)

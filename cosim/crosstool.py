@@ -410,7 +410,8 @@ def read_ecos_csv(path: Path) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for i, name in enumerate(header):
         name = name.strip()
-        key = name.split("[")[0].replace("::", ".", 1)
+        # the type tag is the last bracket: "inst::station[1].radius[REAL]"
+        key = (name.rsplit("[", 1)[0] if name.endswith("]") else name).replace("::", ".", 1)
         column = [r[i] for r in data]
         try:
             out[key] = np.array([float(x) for x in column])

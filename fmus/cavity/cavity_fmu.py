@@ -24,6 +24,7 @@ from ..common.variables import Var, vector
 from .inputs import CavityInputs
 from .model import CavityModel
 from .params import CavityParams
+from .stations import GEOMETRY_FIELDS
 
 _D = CavityParams()
 K = len(_D.station_s)
@@ -144,9 +145,15 @@ class Cavity(SupercavSlave):
                                          self.vr["cavitator.velocity.z"] + 1],
             attitude=self.view("attitude.{}"),
             cavitator_force=self.view("cavitator.force.{}"))
-        self._pose_end = CavityInputs()
         self._warned_position = False
-        self._geometry = [(self.view(name), attr) for name, _, _, attr in _GEOMETRY]
+        # the six geometry rows sit one after the other in the storage, in the order of
+        # StationGeometry's fields: the model writes them as one (6, K) block
+        first = self.blocks[_GEOMETRY[0][0]].start
+        if ([self.blocks[name].start for name, *_ in _GEOMETRY]
+                != [first + i * K for i in range(len(_GEOMETRY))]
+                or [attr for *_, attr in _GEOMETRY] != list(GEOMETRY_FIELDS)):
+            raise AssertionError("Cavity: the station outputs are not one block")
+        self._geometry = self.real[first:first + len(_GEOMETRY) * K].reshape(-1, K)
         self._scalars = [(self.vr[name], attr) for name, _, _, attr in _SCALAR_OUTPUTS]
         self._vr_flow = self.vr["ventilation.mass_flow"]
         self._vr_override = self.vr["ambient_pressure.override"]
@@ -178,13 +185,10 @@ class Cavity(SupercavSlave):
         self.other[self._vr_regime] = int(model.regime)
         self.other[self._vr_slices] = int(model.n_slices)
         self.other[self._vr_collapsed] = bool(model.collapsed)
-        pose = self._pose_end
-        pose.cavitator_position = model.cavitator_position
-        pose.cavitator_velocity = self._inputs.cavitator_velocity
-        pose.attitude = self._inputs.attitude
-        geometry = model.station_geometry(pose)
-        for view, attr in self._geometry:
-            view[:] = getattr(geometry, attr)
+        # the geometry where the stations are at the end of the step: the cavitator moved
+        # along its velocity, the attitude held
+        model.station_geometry_into(self._inputs.cavitator_velocity, self._inputs.attitude,
+                                    self._geometry)
 
     def step(self, time: float, dt: float) -> None:
         self._refresh_inputs()

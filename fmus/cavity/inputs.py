@@ -54,6 +54,20 @@ def _vector(name: str, unit: str, vec: object) -> list[float]:
     return [validation.finite(f"{name}[{k}]", arr[k], unit) for k in range(3)]
 
 
+def unpack_pose(position: object, velocity: object, attitude: object) -> tuple[float, ...]:
+    """The first nine floats of unpack() for a pose alone (what the station geometry needs):
+    x, y, z, vx, vy, vz, phi, theta, psi, with the same checks and messages."""
+    out = _vector("cavitator_position", "m", position)
+    out += _vector("cavitator_velocity", "m/s", velocity)
+    out += _vector("attitude", "rad", attitude)
+    if out[3] <= 0.0:
+        raise ModelInputError(
+            f"cavitator_velocity[0] = {out[3]:g} m/s is out of range (expected > 0: the cavity "
+            "model needs forward flight)"
+        )
+    return tuple(out)
+
+
 def unpack(inputs: CavityInputs) -> tuple[float, ...]:
     """Check `inputs` and return them as 14 floats:
     x, y, z, vx, vy, vz, phi, theta, psi, fx, fy, fz, mdot, p_override (nan when disabled).

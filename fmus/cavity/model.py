@@ -22,10 +22,10 @@ from ..common.errors import ModelInputError, ModelValidityError
 from . import steady
 from . import store as st
 from .gas import GasLaw
-from .inputs import CavityInputs, unpack
+from .inputs import CavityInputs, unpack, unpack_pose
 from .leakage import NATURAL
 from .params import CavityParams
-from .stations import StationGeometry, station_geometry
+from .stations import StationGeometry, station_geometry, station_geometry_into
 
 __all__ = ["CavityInputs", "CavityModel", "CavityParams", "StationGeometry",
            "steady_ventilation_for_length"]
@@ -462,6 +462,16 @@ class CavityModel:
         `inputs` (see StationGeometry)."""
         u = unpack(inputs)
         return station_geometry(self._store, self.params, u, self._sc["x_closure"])
+
+    def station_geometry_into(self, velocity: np.ndarray, attitude: np.ndarray,
+                              out: np.ndarray) -> np.ndarray:
+        """The station geometry for the pose at the model's time, written into `out` (6, K)
+        in the order of StationGeometry's fields; returns `inside`. The cavitator is where
+        the model has moved it (cavitator_position), with `velocity` and `attitude` (launch
+        frame, rad) held: what station_geometry gives for that pose, without building it
+        (the Cavity FMU's per-step path)."""
+        u = unpack_pose(self.cavitator_position, velocity, attitude)
+        return station_geometry_into(self._store, self.params, u, self._sc["x_closure"], out)
 
     # -------------------------------------------------------------------- state
     def get_state(self) -> dict[str, np.ndarray]:

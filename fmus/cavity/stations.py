@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..common.errors import ModelValidityError
-from ..common.frames import rotation_body_to_launch
 from . import store as st
 from .params import CavityParams
 
@@ -47,8 +46,15 @@ class StationGeometry:
     inside: np.ndarray
 
 
-_FIELDS = ("radius", "radius_rate", "offset_y", "offset_z", "axis_velocity_y",
-           "axis_velocity_z")
+GEOMETRY_FIELDS = ("radius", "radius_rate", "offset_y", "offset_z", "axis_velocity_y",
+                   "axis_velocity_z")
+"""StationGeometry's array fields but `inside`, in order: the rows of station_geometry_into."""
+
+
+try:  # np.interp without its Python wrapper (it only picks this for real fp)
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # numpy < 2
+    from numpy.core.multiarray import interp as _interp
 
 
 def empty_geometry(k: int) -> StationGeometry:
@@ -65,17 +71,36 @@ def station_geometry(store: st.SliceStore, params: CavityParams, u: tuple[float,
     Only the slices spanned by the stations enter, so the cost hardly grows with the
     cavity's slice count.
     """
+    out = np.empty((len(GEOMETRY_FIELDS), params.station_array.size))
+    inside = station_geometry_into(store, params, u, x_closure, out)
+    return StationGeometry(*out, inside=inside)
+
+
+def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[float, ...],
+                          x_closure: float, out: np.ndarray) -> np.ndarray:
+    """station_geometry written into the rows of `out` (6, K), in the order of
+    StationGeometry's fields (zero behind the closure); returns `inside`.
+
+    The arithmetic is the reference one, element for element; the rows that share a
+    formula go through numpy together, and np.interp's compiled core is called directly.
+    """
     s_k = params.station_array
     n_k = s_k.size
     lo, hi = store.lo, store.hi
     n = hi - lo
     if n < 2:
-        return empty_geometry(n_k)
-    rlb = rotation_body_to_launch(u[6], u[7], u[8])
+        out[:] = 0.0
+        return np.zeros(n_k, dtype=bool)
+    # R_LB (fmus/common/frames.py rotation_body_to_launch), entry by entry on floats
+    cf, sf = math.cos(u[6]), math.sin(u[6])
+    ct, st_ = math.cos(u[7]), math.sin(u[7])
+    cp, sp = math.cos(u[8]), math.sin(u[8])
+    r00, r01, r02 = cp * ct, -cp * st_ * cf + sp * sf, cp * st_ * sf + sp * cf
+    r10, r11, r12 = st_, ct * cf, -ct * sf
+    r20, r21, r22 = -sp * ct, sp * st_ * cf + cp * sf, -sp * st_ * sf + cp * cf
     x_cav, vx = u[0], u[3]
-    xk = x_cav - s_k * rlb[0, 0]
-    yk = u[1] - s_k * rlb[1, 0]
-    zk = u[2] - s_k * rlb[2, 0]
+    xk = x_cav - s_k * r00
+    yzk = np.array([[u[1]], [u[2]]]) - s_k * np.array([[r10], [r20]])
     dt = params.dt
     xs = store.birth[st.X, lo:hi][::-1]  # oldest first: ascending x
     if (xs[1:] < xs[:-1]).any():
@@ -85,51 +110,52 @@ def station_geometry(store: st.SliceStore, params: CavityParams, u: tuple[float,
             "the velocity)"
         )
     # Work on the slices around the stations only (plus two on each side for the slopes).
-    j0 = max(int(np.searchsorted(xs, xk.min())) - 2, 0)
-    j1 = min(int(np.searchsorted(xs, xk.max())) + 2, n)
+    j0 = max(int(xs.searchsorted(np.minimum.reduce(xk))) - 2, 0)
+    j1 = min(int(xs.searchsorted(np.maximum.reduce(xk))) + 2, n)
     if j1 - j0 < 2:
         j0, j1 = (0, 2) if j0 == 0 else (j1 - 2, j1)
-    xs = xs[j0:j1]
+    xs = np.ascontiguousarray(xs[j0:j1])
+    m = j1 - j0
     sub = slice(hi - j1, hi - j0)  # the same slices in store order (youngest first)
     b = store.birth[:, sub][:, ::-1]
     z = store.state[:, sub][:, ::-1]
-    rs = np.sqrt(np.maximum(z[st.S], 0.0) * (1.0 / math.pi))
+    # per slice: radius, centre y, z (the rows with a slope), radius rate, drift steps
+    f = np.empty((6, m))
+    rs = f[0]
+    np.maximum(z[st.S], 0.0, rs)
+    rs *= 1.0 / math.pi
+    np.sqrt(rs, rs)
+    np.add(b[st.Y:st.Z + 1], z[st.HY:st.HZ + 1], f[1:3])
     # dR/dt = dS/dt / (2 pi R), with R >= Rn so a closing slice's rate stays bounded.
-    rdot = z[st.D] / (np.maximum(rs, params.cavitator_radius) * (2.0 * math.pi * dt))
-    cy = b[st.Y] + z[st.HY]
-    cz = b[st.Z] + z[st.HZ]
+    rdot = f[3]
+    np.maximum(rs, params.cavitator_radius, rdot)
+    rdot *= 2.0 * math.pi * dt
+    np.divide(z[st.D], rdot, rdot)
+    f[4:6] = z[st.UYD:st.UZD + 1]
     dx = xs[1:] - xs[:-1]
     xm = 0.5 * (xs[1:] + xs[:-1])
     dx[dx == 0.0] = np.inf  # slices born at one point (a held position): no slope there
-
-    # np.interp per row is cheaper here than gathering all rows with fancy indexing.
-    def at(row: np.ndarray) -> np.ndarray:
-        return np.interp(xk, xs, row)
-
-    def slope(row: np.ndarray) -> np.ndarray:
-        # Chord slopes are second-order accurate at the chord midpoints; interpolating
-        # those keeps the spatial derivative second order at the station.
-        return np.interp(xk, xm, (row[1:] - row[:-1]) / dx)
-
-    radius = at(rs)
-    radius_rate = at(rdot) + vx * slope(rs)
-    oy, oz = at(cy) - yk, at(cz) - zk
-    wy = at(z[st.UYD]) * (2.0 / dt) + vx * slope(cy)
-    wz = at(z[st.UZD]) * (2.0 / dt) + vx * slope(cz)
-    inside = (xk >= x_closure) & (xk <= x_cav)
+    # Chord slopes are second-order accurate at the chord midpoints; interpolating those
+    # keeps the spatial derivative second order at the station.
+    chords = f[0:3, 1:] - f[0:3, :-1]
+    chords /= dx
+    at = [_interp(xk, xs, row) for row in f]  # rs, cy, cz, rdot, uyd, uzd at the stations
+    vs = vx * np.array([_interp(xk, xm, row) for row in chords])  # vx d/dx of rs, cy, cz
+    out[0] = at[0]
+    np.add(at[3], vs[0], out[1])
+    offset = np.array(at[1:3]) - yzk
+    w = np.array(at[4:6])
+    w *= 2.0 / dt
+    w += vs[1:3]
     # Launch to body is R_LB^T: body components are dot products with R_LB's columns; the
     # launch offset has no x part, the axis point's velocity has x part v_x.
-    geo = StationGeometry(
-        radius=radius,
-        radius_rate=radius_rate,
-        offset_y=rlb[1, 1] * oy + rlb[2, 1] * oz,
-        offset_z=rlb[1, 2] * oy + rlb[2, 2] * oz,
-        axis_velocity_y=rlb[0, 1] * vx + rlb[1, 1] * wy + rlb[2, 1] * wz,
-        axis_velocity_z=rlb[0, 2] * vx + rlb[1, 2] * wy + rlb[2, 2] * wz,
-        inside=inside,
-    )
+    col1, col2 = np.array([[r11], [r12]]), np.array([[r21], [r22]])
+    np.multiply(col1, offset[0], out[2:4])
+    out[2:4] += col2 * offset[1]
+    np.multiply(col1, w[0], out[4:6])
+    np.add(np.array([[r01 * vx], [r02 * vx]]), out[4:6], out[4:6])
+    out[4:6] += col2 * w[1]
+    inside = (xk >= x_closure) & (xk <= x_cav)
     if not inside.all():
-        outside = ~inside
-        for name in _FIELDS:
-            getattr(geo, name)[outside] = 0.0
-    return geo
+        out[:, ~inside] = 0.0
+    return inside

@@ -24,6 +24,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import sys
 import traceback
 import uuid
 from pathlib import Path
@@ -47,6 +48,43 @@ BUILD_STAMP_FILE = "supercav_build.json"
 _FMI_CLASSES = {"Real": FmiReal, "Integer": FmiInteger, "Boolean": FmiBoolean,
                 "String": FmiString}
 _TYPE_ORDER = ("Real", "Integer", "Boolean", "String")
+
+_UARRAY_MODULES = ("scipy._lib._uarray._uarray", "uarray._uarray")
+"""Where scipy (vendored) and the standalone uarray package keep uarray's C++ core."""
+
+
+def pin_uarray_error() -> None:
+    """Hold one reference to uarray's BackendNotImplementedError that is never released.
+
+    uarray (imported by scipy.optimize, which the Cavity uses) keeps that type in a C++
+    static whose destructor drops its reference without forgetting it, and its module's
+    m_free drops the same reference again. In a Python host m_free runs first, inside
+    Py_Finalize, and the destructor then finds nothing. In a C/C++ host (ecos) the
+    interpreter belongs to pythonfmu, which finalizes it when exit() destroys pythonfmu's
+    own static state, and exit() destroys statics in reverse order of creation: uarray's,
+    created later, goes first. The type is then released twice, freed while module dicts
+    still hold it, and the final garbage collection writes into freed memory (an
+    intermittent SIGSEGV at exit, see docs/compliance.md). This reference pays for the
+    extra release; in a Python host it only keeps one type object alive at exit. Once per
+    process (the module is marked); nothing happens while uarray is not imported.
+    """
+    for name in _UARRAY_MODULES:
+        module = sys.modules.get(name)
+        error = getattr(module, "BackendNotImplementedError", None)
+        if error is None or getattr(module, "_supercav_pinned", False):
+            continue
+        import ctypes
+
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(error))
+        module._supercav_pinned = True
+
+
+def _real_index(vrs: list[int]) -> slice | np.ndarray:
+    """Index of value references into the Real storage: a slice when they are consecutive."""
+    n = len(vrs)
+    if n and vrs[0] >= 0 and all(vr == vrs[0] + k for k, vr in enumerate(vrs)):
+        return slice(vrs[0], vrs[0] + n)
+    return np.array(vrs, dtype=np.intp)
 
 
 def encode_state(obj: Any) -> Any:
@@ -101,6 +139,7 @@ class SupercavSlave(Fmi2Slave):
         self._expand_table()
         self._initial_real = self.real.copy()
         self._initial_other = dict(self.other)
+        pin_uarray_error()
 
     # ----------------------------------------------------------------- variable table
     def _expand_table(self) -> None:
@@ -176,22 +215,43 @@ class SupercavSlave(Fmi2Slave):
                 if self.var_of[vr].causality == "parameter"}
 
     # ------------------------------------------------------------------ get / set
+    # A master gets and sets the same value references at every step: the last list of each
+    # (compared by value, so any list works) keeps its index into `real`, checked once.
+    _get_key: list[int] | None = None
+    _get_index: slice | np.ndarray | None = None
+    _set_key: list[int] | None = None
+    _set_index: slice | np.ndarray | None = None
+    _input_check: Any = None
+
     def get_real(self, vrs: list[int]) -> list[float]:
         if self._init_dirty:
             self._compute_initial_outputs()
+        if vrs == self._get_key:
+            return self.real[self._get_index].tolist()
         real, n = self.real, self.n_real
         out = []
         for vr in vrs:
             if vr >= n:
                 raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
             out.append(float(real[vr]))
+        self._get_key, self._get_index = list(vrs), _real_index(vrs)
         return out
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if vrs == self._set_key and len(values) == len(vrs):
+            # every one of them an input or a tunable parameter: _settable would say yes
+            if vrs and self._mode == "initialization":
+                self._init_dirty = True
+            self.real[self._set_index] = values
+            return
         n = self.n_real
         for vr, value in zip(vrs, values, strict=True):
             if vr < n and self._settable(vr, "Real"):
                 self.real[vr] = value
+        if len(set(vrs)) == len(vrs) and all(
+                0 <= vr < n and self.var_of[vr].causality != "output"
+                and vr not in self._frozen_vrs for vr in vrs):
+            self._set_key, self._set_index = list(vrs), _real_index(vrs)
 
     def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
         if self._init_dirty:
@@ -270,6 +330,7 @@ class SupercavSlave(Fmi2Slave):
     def _build(self) -> None:
         self._check_parameters()
         self.model = self.create_model()
+        pin_uarray_error()  # in case create_model imported scipy
         self.initialize_outputs()
 
     def exit_initialization_mode(self) -> None:
@@ -319,6 +380,12 @@ class SupercavSlave(Fmi2Slave):
         self.log(f"{self.modelName}: {message}", Fmi2Status.error)
 
     def _check_inputs(self) -> None:
+        check = self._input_check
+        if check is None:
+            check = self._input_check = self._make_input_check()
+        if check():
+            return
+        # something is out of range: find the first offender for the message
         x = self.real[self._input_index]
         bad = ~np.isfinite(x) | (x < self._input_lo) | (x > self._input_hi)
         if bad.any():
@@ -330,6 +397,40 @@ class SupercavSlave(Fmi2Slave):
                 f"input {self._name_of(vr)} = {float(x[k])!r}{unit} is outside its valid range "
                 f"[{self._input_lo[k]:g}, {self._input_hi[k]:g}]"
                 + (f" ({row.description})" if row.description else ""))
+
+    def _make_input_check(self) -> Any:
+        """A function telling whether every Real input is finite and within its range, with
+        the bounds made finite (lo <= x <= hi then fails for nan and +-inf too); a few
+        inputs are compared as floats, many with three ufuncs on preallocated buffers."""
+        index = self._input_index
+        n = int(index.size)
+        if n == 0:
+            return lambda: True
+        big = float(np.finfo(float).max)
+        lo = np.maximum(self._input_lo, -big)
+        hi = np.minimum(self._input_hi, big)
+        part = _real_index(index.tolist())
+        if n <= 16:
+            bounds = list(zip(lo.tolist(), hi.tolist(), strict=True))
+
+            def check_few() -> bool:
+                for x, (a, b) in zip(self.real[part].tolist(), bounds, strict=True):
+                    if not a <= x <= b:
+                        return False
+                return True
+            return check_few
+        above, below = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        gather = np.empty(n)
+        contiguous = isinstance(part, slice)
+        ge, le, both, every = np.greater_equal, np.less_equal, np.logical_and, np.logical_and.reduce
+
+        def check_many() -> bool:
+            x = self.real[part] if contiguous else self.real.take(index, None, gather)
+            ge(x, lo, above)
+            le(x, hi, below)
+            both(above, below, above)
+            return bool(every(above))
+        return check_many
 
     def _check_parameters(self) -> None:
         for name, vr in self.vr.items():

@@ -24,7 +24,7 @@ import numpy as np
 from ..common.errors import ModelInputError, ModelValidityError
 from . import forces
 from . import planing as pl
-from .attitude import euler_from_rotation, quat_from_euler, quat_to_rotation
+from .attitude import quat_from_euler
 from .body import gradient_matrices, profile_radius, profile_slope
 from .params import STATION_FIELDS, VehicleInputs, VehicleParams
 from .rigid_body import inverse4
@@ -72,6 +72,8 @@ class VehicleModel:
         self._initialized = False
         self._prepared = False
         self._out: dict[str, Any] | None = None
+        self._sections: tuple[np.ndarray, int] | None = None
+        self._f: Callable[..., tuple[float, ...]] | None = None
         self._form: pl.ParyshevForm | pl.LogvinovichForm | None = None
         self._paryshev = pl.ParyshevForm(x)
 
@@ -238,9 +240,11 @@ class VehicleModel:
         """Freeze the loads' coefficients for the current inputs (and, for the body-area
         growth of sloping sections only, the current vx)."""
         p = self.params
+        self._sections = None
         dh, dv, sigma, thrust = self._controls.tolist()
         ch = math.cos(dh)
         self._nc = (ch * math.cos(dv), -math.sin(dh), ch * math.sin(dv))
+        self._nc_array = np.array(self._nc)
         self._kc = forces.cavitator_drag_coefficient(p.cx0, sigma) * 0.5 * p.rho * self._sn
         self._thrust = thrust
         self._vx0 = float(self._y[3])
@@ -281,6 +285,7 @@ class VehicleModel:
                 (a[1][0], a[1][1] + m, a[1][2], a[1][3]),
                 (a[2][0], a[2][1], a[2][2] + jy, a[2][3]),
                 (a[3][0], a[3][1], a[3][2], a[3][3] + jz)))
+        self._f = self._rhs()  # the kernel of these coefficients, for every step until the next
         self._prepared = True
 
     def _check_validity(self) -> None:
@@ -375,7 +380,7 @@ class VehicleModel:
         h = self.params.dt
         h2 = 0.5 * h
         h6 = h / 6.0
-        f = self._rhs()
+        f = self._f
         px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz = self._y.tolist()
         for _ in range(n):
             # classical RK4, unrolled on floats: this loop is the model's hot path
@@ -389,9 +394,19 @@ class VehicleModel:
             d = f(vx + h * c[3], vy + h * c[4], vz + h * c[5], q0 + h * c[6],
                   q1 + h * c[7], q2 + h * c[8], q3 + h * c[9], wx + h * c[10],
                   wy + h * c[11], wz + h * c[12])
-            y = [u + h6 * (k1 + 2.0 * (k2 + k3) + k4) for u, k1, k2, k3, k4 in zip(
-                (px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz), a, b, c, d,
-                strict=True)]
+            y = [px + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
+                 py + h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
+                 pz + h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
+                 vx + h6 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]),
+                 vy + h6 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]),
+                 vz + h6 * (a[5] + 2.0 * (b[5] + c[5]) + d[5]),
+                 q0 + h6 * (a[6] + 2.0 * (b[6] + c[6]) + d[6]),
+                 q1 + h6 * (a[7] + 2.0 * (b[7] + c[7]) + d[7]),
+                 q2 + h6 * (a[8] + 2.0 * (b[8] + c[8]) + d[8]),
+                 q3 + h6 * (a[9] + 2.0 * (b[9] + c[9]) + d[9]),
+                 wx + h6 * (a[10] + 2.0 * (b[10] + c[10]) + d[10]),
+                 wy + h6 * (a[11] + 2.0 * (b[11] + c[11]) + d[11]),
+                 wz + h6 * (a[12] + 2.0 * (b[12] + c[12]) + d[12])]
             # keep |q| = 1: RK4 does not conserve it
             norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
             if not (math.isfinite(sum(y)) and norm > 0.0):
@@ -407,13 +422,13 @@ class VehicleModel:
         self._y = np.array([px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz])
 
     # ------------------------------------------------------------------ outputs
-    def _outputs(self) -> dict[str, Any]:
-        """Outputs at the current state and last inputs. The accelerations come from the
-        integration kernel; the planing totals follow from them as the remainder of
-        m (dv/dt + w x v) and J dw/dt + w x J w. The per-section outputs (a second, readable
-        evaluation of the planing formulas) are computed only when asked for."""
-        if self._out is not None:
-            return self._out
+    def _evaluate_outputs(self) -> tuple:
+        """The outputs at the current state and last inputs, on Python floats (numpy only
+        for the rotation products and the norms, whose rounding is numpy's): the vector
+        of OUTPUT_VECTOR, the rotation R_LB, the accelerations d of the kernel and the
+        cavitator force factor. The accelerations come from the integration kernel; the
+        planing totals follow from them as the remainder of m (dv/dt + w x v) and
+        J dw/dt + w x J w."""
         self._require_initialized()
         if not self._prepared or self._cone:
             # with sloping sections the coefficients depend on vx: re-freeze them at the
@@ -421,56 +436,124 @@ class VehicleModel:
             self._prepare()
         p = self.params
         y = self._y
-        v, q, w = y[3:6], y[6:10], y[10:13]
-        r = quat_to_rotation(q)
-        d = self._rhs()(*y[3:].tolist())
-        acc = np.array(d[3:6])
-        dw = np.array(d[10:13])
-        dh, dv, sigma, _ = self._controls.tolist()
-        n_c = forces.cavitator_normal(dh, dv)
-        v_c = forces.point_velocity(v, w, self._xc)
-        f_c = forces.cavitator_force(v_c, n_c, forces.cavitator_drag_coefficient(p.cx0, sigma),
-                                     p.rho, self._sn)
-        m_c = forces.axis_point_moment(self._xc, f_c)
-        g_b = forces.gravity_body(p.mass, p.gravity, r)
-        thrust = -float(f_c[0]) if p.thrust_mode == "cancel_drag" else self._thrust
-        j = np.array([self._jx, self._jy, self._jz])
-        total_f = p.mass * (acc + _cross(w, v))
-        total_m = j * dw + _cross(w, j * w)
-        f_p = total_f - g_b - f_c
-        f_p[0] -= thrust
-        m_p = total_m - m_c
+        v = y[3:6]
+        px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz = y.tolist()
+        # R_LB (attitude.quat_to_rotation, on the same floats)
+        r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+        r01 = 2 * (q1 * q2 - q0 * q3)
+        r02 = 2 * (q1 * q3 + q0 * q2)
+        r10 = 2 * (q1 * q2 + q0 * q3)
+        r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+        r12 = 2 * (q2 * q3 - q0 * q1)
+        r20 = 2 * (q1 * q3 - q0 * q2)
+        r21 = 2 * (q2 * q3 + q0 * q1)
+        r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+        r = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+        d = self._f(vx, vy, vz, q0, q1, q2, q3, wx, wy, wz)
+        sigma = self._controls.item(2)
+        xc = self._xc
+        # cavitator (forces.point_velocity, cavitator_force, axis_point_moment)
+        v_c = np.array([vx, vy + wz * xc, vz - wy * xc])
+        v_n = float(v_c @ self._nc_array)
+        k_c = (-forces.cavitator_drag_coefficient(p.cx0, sigma) * 0.5 * p.rho * v_n
+               * math.sqrt(float(v_c.dot(v_c))) * self._sn)
+        ncx, ncy, ncz = self._nc
+        fcx, fcy, fcz = k_c * ncx, k_c * ncy, k_c * ncz
+        mcy, mcz = -xc * fcz, xc * fcy
+        # weight (forces.gravity_body)
+        c_g = -p.mass * p.gravity
+        gx, gy, gz = c_g * r10, c_g * r11, c_g * r12
+        thrust = -fcx if p.thrust_mode == "cancel_drag" else self._thrust
+        jx, jy, jz = self._jx, self._jy, self._jz
+        m = p.mass
+        ax, ay, az, dwx, dwy, dwz = d[3], d[4], d[5], d[10], d[11], d[12]
+        # m (acc + w x v) and J dw + w x (J w)
+        tfx = m * (ax + (wy * vz - wz * vy))
+        tfy = m * (ay + (wz * vx - wx * vz))
+        tfz = m * (az + (wx * vy - wy * vx))
+        jwx, jwy, jwz = jx * wx, jy * wy, jz * wz
+        tmx = jx * dwx + (wy * jwz - wz * jwy)
+        tmy = jy * dwy + (wz * jwx - wx * jwz)
+        tmz = jz * dwz + (wx * jwy - wy * jwx)
         if self._form is None:  # exactly zero, not a rounding remainder
-            f_p[:] = 0.0
-            m_p[:] = 0.0
-        speed = float(np.linalg.norm(v))
-        phi, theta, psi = euler_from_rotation(r)
+            fpx = fpy = fpz = mpx = mpy = mpz = 0.0
+        else:
+            fpx = tfx - gx - fcx - thrust
+            fpy = tfy - gy - fcy
+            fpz = tfz - gz - fcz
+            mpx, mpy, mpz = tmx - 0.0, tmy - mcy, tmz - mcz
+        speed = math.sqrt(float(v.dot(v)))  # np.linalg.norm(v)
+        # euler_from_rotation
+        theta = math.asin(min(1.0, max(-1.0, r10)))
+        phi = math.atan2(-r12, r11)
+        psi = math.atan2(-r20, r00)
+        vlx, vly, vlz = (r @ v).tolist()
+        vcx, vcy, vcz = (r @ v_c).tolist()
+        values = [px, py, pz, vx, vy, vz, vlx, vly, vlz, wx, wy, wz,
+                  px + r00 * xc, py + r10 * xc, pz + r20 * xc, vcx, vcy, vcz,
+                  fcx, fcy, fcz, fpx, fpy, fpz, mpx, mpy, mpz, gx, gy, gz,
+                  tfx, tfy, tfz, tmx, tmy, tmz, phi, theta, psi,
+                  math.atan2(-vy, vx),
+                  math.asin(max(-1.0, min(1.0, vz / speed))) if speed > 0.0 else 0.0,
+                  speed, thrust, -py, -vly]
+        return values, r, d, (mcy, mcz)
+
+    def output_vector(self) -> list[float]:
+        """The scalar outputs in the order of OUTPUT_VECTOR, as floats: the same numbers as
+        outputs(), without building it (the FMU's per-step path)."""
+        return self._evaluate_outputs()[0]
+
+    def section_state(self) -> tuple[np.ndarray, int]:
+        """(section_immersion, wetted_sections) for the last inputs (read-only array)."""
+        self._require_initialized()
+        if not self._prepared:  # the immersion depends on the inputs alone, never on vx
+            self._prepare()
+        if self._sections is None:
+            h = self._table[pl.T_H]
+            wet = h > 0.0
+            immersion = np.where(wet, h, 0.0)
+            immersion.flags.writeable = False
+            self._sections = (immersion, int(np.count_nonzero(wet)))
+        return self._sections
+
+    def _outputs(self) -> dict[str, Any]:
+        """Outputs at the current state and last inputs (see _evaluate_outputs). The
+        per-section outputs (a second, readable evaluation of the planing formulas) are
+        computed only when asked for."""
+        if self._out is not None:
+            return self._out
+        values, r, d, (mcy, mcz) = self._evaluate_outputs()
+        immersion, wetted = self.section_state()
+        p = self.params
         # Eq. 6 about the geometric centre f, r_gf = [x_g - x_f, 0, 0] = [gc_s - cg_s, 0, 0]
         arm = p.gc_s - p.cg_s
-        m_gc = np.array([0.0, -arm * g_b[2], arm * g_b[1]])
-        h = self._table[pl.T_H]
+        g_b = values[27:30]
+
+        def vec(i: int) -> np.ndarray:
+            return np.array(values[i:i + 3])
+
         self._out = {
             "rotation": r,
-            "attitude": np.array([phi, theta, psi]),
-            "velocity_launch": r @ v,
-            "acceleration": acc,
-            "angular_acceleration": dw,
-            "alpha": math.atan2(-v[1], v[0]),
-            "beta": math.asin(max(-1.0, min(1.0, v[2] / speed))) if speed > 0.0 else 0.0,
-            "speed": speed,
-            "cavitator_position": y[0:3] + r[:, 0] * self._xc,
-            "cavitator_velocity": r @ v_c,
-            "cavitator_force": f_c,
-            "cavitator_moment": m_c,
-            "gravity_force": g_b,
-            "gravity_moment_gc": m_gc,
-            "thrust": thrust,
-            "planing_force": f_p,
-            "planing_moment": m_p,
-            "section_immersion": np.where(h > 0.0, h, 0.0),
-            "total_force": total_f,
-            "total_moment": total_m,
-            "wetted_sections": int(np.count_nonzero(h > 0.0)),
+            "attitude": vec(36),
+            "velocity_launch": vec(6),
+            "acceleration": np.array(d[3:6]),
+            "angular_acceleration": np.array(d[10:13]),
+            "alpha": values[39],
+            "beta": values[40],
+            "speed": values[41],
+            "cavitator_position": vec(12),
+            "cavitator_velocity": vec(15),
+            "cavitator_force": vec(18),
+            "cavitator_moment": np.array([0.0, mcy, mcz]),
+            "gravity_force": vec(27),
+            "gravity_moment_gc": np.array([0.0, -arm * g_b[2], arm * g_b[1]]),
+            "thrust": values[42],
+            "planing_force": vec(21),
+            "planing_moment": vec(24),
+            "section_immersion": immersion.copy(),
+            "total_force": vec(30),
+            "total_moment": vec(33),
+            "wetted_sections": wetted,
             # l_bc >= R_cav + R_body: the section is wholly outside the cavity, where the
             # planing formulas are extrapolated (not an error: the paper runs through it)
             "outside_sections": int(np.count_nonzero(
@@ -703,6 +786,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
+
+OUTPUT_VECTOR: tuple[tuple[str, int | None], ...] = (
+    *((key, i) for key in ("position", "velocity_body", "velocity_launch", "omega",
+                           "cavitator_position", "cavitator_velocity", "cavitator_force",
+                           "planing_force", "planing_moment", "gravity_force", "total_force",
+                           "total_moment", "attitude") for i in range(3)),
+    ("alpha", None), ("beta", None), ("speed", None), ("thrust", None), ("depth", None),
+    ("depth_rate", None))
+"""What VehicleModel.output_vector() holds: (key of outputs(), component) in order;
+depth_rate is minus the y component of velocity_launch (the rate of depth)."""
 
 OUTPUTS: tuple[str, ...] = (
     "rotation",

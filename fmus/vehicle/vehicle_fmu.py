@@ -13,7 +13,7 @@ import numpy as np
 
 from ..common.fmu_base import SupercavSlave
 from ..common.variables import Var
-from .model import VehicleModel
+from .model import OUTPUT_VECTOR, VehicleModel
 from .params import VehicleInputs, VehicleParams
 
 _D = VehicleParams()
@@ -136,9 +136,18 @@ class Vehicle(SupercavSlave):
         self._inputs = VehicleInputs.from_stations(0.0, 0.0, 0.0, block)
         self._vr_controls = [self.vr[n] for n in ("delta_h", "delta_v", "sigma",
                                                    "thrust_input")]
-        self._outs = [(self.vr[name], key, i) for name, _, _, key, i in _OUTPUTS]
-        self._vr_depth = self.vr["depth"]
-        self._vr_depth_rate = self.vr["depth_rate"]
+        # where each entry of the model's output vector goes: one slice of the storage
+        # when the table lists them in the vector's order (it does), else an index
+        where = {(key, i): self.vr[name] for name, _, _, key, i in _OUTPUTS}
+        where[("depth", None)] = self.vr["depth"]
+        where[("depth_rate", None)] = self.vr["depth_rate"]
+        vrs = [where[item] for item in OUTPUT_VECTOR]
+        if len(where) != len(OUTPUT_VECTOR):
+            raise AssertionError("Vehicle: the output table and VehicleModel.OUTPUT_VECTOR "
+                                 "differ")
+        consecutive = vrs == list(range(vrs[0], vrs[0] + len(vrs)))
+        self._out_index = (slice(vrs[0], vrs[0] + len(vrs)) if consecutive
+                           else np.array(vrs, dtype=np.intp))
         self._vr_wetted = self.vr["planing.wetted_sections"]
         self._immersion = self.view("section[{}].immersion")
         self._refresh_controls()
@@ -154,15 +163,11 @@ class Vehicle(SupercavSlave):
         self._publish()
 
     def _publish(self) -> None:
-        out = self.model.outputs(sections=False)
-        real = self.real
-        for vr, key, i in self._outs:
-            value = out[key]
-            real[vr] = value if i is None else value[i]
-        real[self._vr_depth] = out["depth"]
-        real[self._vr_depth_rate] = -out["velocity_launch"][1]
-        self.other[self._vr_wetted] = int(out["wetted_sections"])
-        self._immersion[:] = out["section_immersion"]
+        model = self.model
+        self.real[self._out_index] = model.output_vector()
+        immersion, wetted = model.section_state()
+        self.other[self._vr_wetted] = wetted
+        self._immersion[:] = immersion
 
     def step(self, time: float, dt: float) -> None:
         self._refresh_controls()

@@ -176,9 +176,11 @@ def _moved_inputs(fmu: Path, sign: float) -> dict[str, float]:
 def test_each_fmu_in_ecos_matches_fmpy(fmu_dir: Path, tmp_path: Path, name: str) -> None:
     """Every FMU alone in ecos and in FMPy, its inputs held off their start values through
     an SSP parameter binding (ecos sets them before initialisation, the FMPy loop in it),
-    on whichever side makes an output non-zero (one side saturates VentilationPI)."""
+    on whichever side makes an output non-zero (one side saturates VentilationPI).
+    Array outputs (station[k].radius ...) are compared too."""
     fmu = fmu_dir / f"{name}.fmu"
     outputs = [f"instance.{v}" for v in _real_outputs(fmu)]
+    assert outputs, f"{name}: no Real output that ecos results keep by name"
     stop, step = 0.02, 1e-3  # 20 steps: ecos needs 10 or more
     for sign in (1.0, -1.0):
         system = SspSystem(name, {"instance": fmu}, parameters=_moved_inputs(fmu, sign))

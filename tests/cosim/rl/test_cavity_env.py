@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -140,3 +141,31 @@ def test_bad_config_is_refused():
         CavityLengthEnv(decision_interval=0.05, cavity_dt=3e-4)
     with pytest.raises(ValueError, match="not in"):
         CavityLengthEnv().step(6)
+
+
+def test_shipped_policy_holds_a_dive():
+    from fmus.controllers.dqn_policy import DqnPolicy
+
+    policy = DqnPolicy.load(Path(__file__).parents[3] / "fmus/controllers/data/dqn_policy.npz")
+    assert policy.metadata["episodes"] == 1000 and policy.layers[0].shape == (256, 3)
+    env = CavityLengthEnv(decision_interval=policy.decision_interval)
+    obs, _ = env.reset(seed=0, options={"speed": 70.0, "depth": 8.0, "depth_rate": 1.0})
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(
+            int(np.argmax(policy.q_values(obs))))
+        total += reward
+        done = terminated or truncated
+    assert truncated and total > 85.0
+
+
+def test_eq59_runs_a_controller_and_a_function():
+    from cosim.rl.eq59 import run_eq59
+
+    res = run_eq59(lambda dt, depth, speed, length, ref: 3e-3, duration=0.5, cavity_dt=5e-4,
+                   transient=0.2)
+    assert res["time"].shape == res["length"].shape == (500,)
+    assert res["speed"][0] == 70.0 and res["pressure"][0] == 120000.0
+    assert res["depth"].max() == pytest.approx((140000 - 101000) / 9810, abs=0.05)
+    window = res["time"] >= 0.2
+    assert res["max_deviation"] == pytest.approx(np.abs(res["length"][window] - 1.8).max())

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import FMICallException
@@ -99,3 +102,49 @@ def test_two_fmus_share_a_process(fmu_dir):
     finally:
         a.free()
         b.free()
+
+
+_REPO = Path(__file__).resolve().parents[3]
+
+# Run in a fresh interpreter: the reference is taken once per process, and this session
+# may have taken it already.
+_PIN_PROBE = """
+import sys
+import scipy.optimize  # what the Cavity imports; it brings in uarray
+from scipy._lib._uarray import _uarray
+from cosim.slave import initialize, open_slave
+
+error = _uarray.BackendNotImplementedError
+before = sys.getrefcount(error)
+slaves = [open_slave(sys.argv[1], f"cavity{i}") for i in range(2)]
+for s in slaves:
+    initialize(s)
+    s.fmu.doStep(0.0, 1e-3)
+held = sys.getrefcount(error) - before
+for s in slaves:
+    s.free()
+print(held, sys.getrefcount(error) - before, _uarray._supercav_pinned)
+"""
+
+
+def _probe(code: str, *args: str) -> str:
+    proc = subprocess.run([sys.executable, "-c", code, *args], cwd=_REPO,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout.split("\n")[-2]
+
+
+def test_uarray_error_gets_one_lasting_reference_per_process(fmu_dir):
+    """Regression for the ecos SIGSEGV at exit (docs/compliance.md): in a C/C++ host,
+    uarray's BackendNotImplementedError loses one reference too many when the
+    interpreter is finalized. The base holds one that is never released: exactly one
+    per process, however many instances, and still held after they are freed."""
+    assert _probe(_PIN_PROBE, str(fmu_dir / "Cavity.fmu")) == "1 1 True"
+
+
+def test_uarray_pin_imports_nothing():
+    code = ("import sys\n"
+            "from fmus.common.fmu_base import pin_uarray_error\n"
+            "pin_uarray_error()\n"
+            "print(any('uarray' in m for m in sys.modules))")
+    assert _probe(code) == "False"

@@ -1,0 +1,405 @@
+"""The co-simulation loop of a depth scenario: FMI against in-process, time and memory.
+
+    python benchmarks/bench_loop.py [--scenario NAME] [--fmu-dir DIR] [--quick] [--json OUT]
+
+Rows (a), (b), (d) and (e) of `supercav bench` (docs/performance.md):
+
+(a) the scenario (`depth-dqn-adrc`; `depth-adrc-constant-cavity` while VentilationDQN.fmu is
+    not built) run by the master over FMI: 10 s simulated at a 1e-4 s communication step,
+    wall time and real-time factor; and at the scenario's own step (1e-3 s), with the
+    largest differences of its results from the 1e-4 s run. At the finer step the step
+    multiples are scaled so that every component keeps its period in seconds (the
+    ventilation still decides every 10 ms);
+(b) the same system stepped in-process (benchmarks/inprocess_loop.py: the same models, the
+    same order and step multiples, no FMI), at both steps: (a)/(b) is the price of FMI;
+(d) what one step of the Cavity and of the Vehicle costs: do_step over FMI (and the
+    setReal/getReal around it) in the master's loop against the in-process step;
+(e) the peak resident memory of (a), against that of (b).
+
+Every figure comes from a fresh child process (so that the memory peaks are each run's
+own); the runs are sequential, on a machine that may have other work: the load average is
+printed with the table. --quick runs a fraction of a second of simulated time, for a smoke
+test of the machinery (the numbers then mean little).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+for _p in (str(ROOT), str(HERE)):
+    if _p not in sys.path:  # run as a script from anywhere
+        sys.path.insert(0, _p)
+
+FINE_STEP = 1e-4
+STOP_TIME = 10.0
+QUICK_STOP = {FINE_STEP: 0.05, None: 0.2}  # simulated seconds in --quick
+TIMED_STOP = 1.0  # simulated seconds of the per-FMU timing run (d)
+COMPARED = ("vehicle.depth", "vehicle.attitude.theta", "cavity.cavity.length",
+            "vehicle.planing.force.y")
+
+
+def scenario_for(fmu_dir: Path) -> tuple[str, str]:
+    """The scenario to run, and a note when it is the stand-in."""
+    if (fmu_dir / "VentilationDQN.fmu").is_file():
+        return "depth-dqn-adrc", ""
+    return ("depth-adrc-constant-cavity",
+            f"VentilationDQN.fmu is not in {fmu_dir}: depth-adrc-constant-cavity (the same "
+            "loop with the PI ventilation) stands in for depth-dqn-adrc")
+
+
+def _raw(scenario: str, step: float | None) -> tuple[dict[str, Any], float, dict[str, int]]:
+    """The scenario's file as a dict, with the step multiples scaled to a finer step."""
+    from cosim.system import read_toml, resolve_source
+
+    raw = read_toml(resolve_source(scenario))
+    exp = raw.setdefault("experiment", {})
+    default = float(exp["step"])
+    multiples = dict(exp.get("step_multiples", {}))
+    if step is not None and step != default:
+        ratio = default / step
+        if abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ValueError(f"step {step} does not divide the scenario's {default}")
+        multiples = {k: int(v) * round(ratio) for k, v in multiples.items()}
+        exp["step_multiples"] = multiples
+    return raw, (default if step is None else step), multiples
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+
+
+# ----------------------------------------------------------------------------- children
+def child_fmi(scenario: str, fmu_dir: Path, step: float | None, stop: float,
+              out: Path) -> dict[str, Any]:
+    from cosim.master import simulate
+    from cosim.system import load_system
+
+    raw, h, multiples = _raw(scenario, step)
+    system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
+    result = simulate(system, progress=False)
+    if not result.ok:
+        raise RuntimeError(f"{scenario} at h = {h:g}: {result.status_line()}")
+    np.savez(out, time=result.time, **{n: result[n] for n in COMPARED})
+    return {"wall": result.wall_time, "sim": stop, "step": h, "multiples": multiples,
+            "rss_mb": _peak_rss_mb(), "steps": system.n_steps}
+
+
+def child_inprocess(scenario: str, step: float | None, stop: float) -> dict[str, Any]:
+    from inprocess_loop import InProcessSystem
+
+    _, h, multiples = _raw(scenario, step)
+    system = InProcessSystem(scenario, h, stop, multiples=multiples)
+    t0 = time.perf_counter()
+    system.initialize()
+    t_init = time.perf_counter() - t0
+    wall = system.run()
+    # the master's wall time includes instantiation and initialisation: so does this one
+    return {"wall": wall + t_init, "loop": wall, "sim": stop, "step": h, "rss_mb": _peak_rss_mb()}
+
+
+def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> dict[str, Any]:
+    """The master's loop with a clock around each FMI call (us per call per component)."""
+    from cosim import master as m
+    from cosim.slave import open_slave
+    from cosim.system import load_system
+
+    raw, h, _ = _raw(scenario, step)
+    system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
+    start, n = system.start_time, system.n_steps
+    layout = m._Layout(system)
+    buf = np.zeros(layout.size)
+    for slot, value in layout.constants.items():
+        buf[slot] = value
+    for s in layout.constant + layout.varying:
+        buf[layout.slot[s.name]] = s.value_at(start)
+    times = start + np.arange(1, n + 1) * h
+    block = (np.column_stack([s.evaluate(times) for s in layout.varying])
+             if layout.varying else None)
+    slaves = {name: open_slave(system.components[name].fmu, instance_name=name)
+              for name in system.order}
+    try:
+        plans = [m._Plan(i, name, slaves[name], system, layout, buf)
+                 for i, name in enumerate(system.order)]
+        failure = m._initialize(system, slaves, plans, layout, buf)
+        if failure is not None:
+            raise RuntimeError(f"initialisation failed: {failure}")
+        rows = [p.row() for p in plans]
+        acc = {p.name: [0.0, 0.0, 0.0, 0] for p in plans}  # set, step, get, calls
+        names = [p.name for p in plans]
+        clock, take = time.perf_counter, buf.take
+        for k in range(n):
+            t = start + k * h
+            for name, (_ci, every, dt, handle, set_real, do_step, get_real, src, in_np, in_vr,
+                       n_in, in_c, out_vr, n_out, out_c, extra_in, extra_out) in zip(
+                           names, rows, strict=True):
+                if every != 1:
+                    if k % every:
+                        continue
+                    if k + every > n:
+                        dt = (n - k) * h
+                a = acc[name]
+                c0 = clock()
+                if n_in:
+                    take(src, None, in_np, "clip")
+                    if set_real(handle, in_vr, n_in, in_c) > 1:
+                        raise RuntimeError(f"{name}: fmi2SetReal failed at t = {t}")
+                if extra_in is not None:
+                    extra_in(k)
+                c1 = clock()
+                status = do_step(handle, t, dt, 1)
+                c2 = clock()
+                if status > 1:
+                    raise RuntimeError(f"{name}: fmi2DoStep returned {status} at t = {t}")
+                if n_out:
+                    get_real(handle, out_vr, n_out, out_c)
+                if extra_out is not None:
+                    extra_out(k)
+                c3 = clock()
+                a[0] += c1 - c0
+                a[1] += c2 - c1
+                a[2] += c3 - c2
+                a[3] += 1
+            if block is not None:
+                buf[layout.sig_lo:layout.sig_hi] = block[k]
+    finally:
+        for slave in slaves.values():
+            slave.free()
+    return {name: {"set": a[0] / a[3] * 1e6, "step": a[1] / a[3] * 1e6,
+                   "get": a[2] / a[3] * 1e6, "calls": a[3]} for name, a in acc.items()}
+
+
+def child_inprocess_timed(scenario: str, step: float, stop: float) -> dict[str, Any]:
+    from inprocess_loop import InProcessSystem
+
+    _, h, multiples = _raw(scenario, step)
+    system = InProcessSystem(scenario, h, stop, multiples=multiples)
+    system.initialize()
+    system.run(timed=True)
+    calls = system.calls()
+    return {name: {"step": total / calls[name] * 1e6, "calls": calls[name]}
+            for name, total in system.timings.items()}
+
+
+# ----------------------------------------------------------------------------- parent
+def _run_child(args: list[str]) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory(prefix="supercav_bench_") as tmp:
+        out = Path(tmp) / "out.json"
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--child", str(out), *args]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"benchmark child {' '.join(args)} failed:\n{proc.stderr}")
+        return json.loads(out.read_text())
+
+
+def machine() -> dict[str, Any]:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import fmpy
+    import pythonfmu
+
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "fmpy": fmpy.__version__,
+            "pythonfmu": pythonfmu.__version__, "os": platform.platform(),
+            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")}
+
+
+def _row(id_: str, what: str, value: float, unit: str, base_name: str = "",
+         base: float | None = None, ratio: float | None = None, target: str = "",
+         ok: bool | None = None, note: str = "") -> dict[str, Any]:
+    return {"id": id_, "what": what, "value": value, "unit": unit, "baseline": base_name,
+            "baseline_value": base, "ratio": ratio, "target": target, "ok": ok, "note": note}
+
+
+def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str, Any]:
+    notes: list[str] = []
+    if scenario is None:
+        scenario, note = scenario_for(fmu_dir)
+        if note:
+            notes.append(note)
+    stop_fine = QUICK_STOP[FINE_STEP] if quick else STOP_TIME
+    stop_default = QUICK_STOP[None] if quick else STOP_TIME
+    timed_stop = QUICK_STOP[FINE_STEP] if quick else TIMED_STOP
+    _, default_step, _ = _raw(scenario, None)
+    common = ["--scenario", scenario, "--fmu-dir", str(fmu_dir)]
+    with tempfile.TemporaryDirectory(prefix="supercav_bench_") as tmp:
+        fine_npz, default_npz = Path(tmp) / "fine.npz", Path(tmp) / "default.npz"
+        a_fine = _run_child([*common, "--mode", "fmi", "--step", repr(FINE_STEP),
+                             "--stop", repr(stop_fine), "--npz", str(fine_npz)])
+        b_fine = _run_child([*common, "--mode", "inprocess", "--step", repr(FINE_STEP),
+                             "--stop", repr(stop_fine)])
+        runs_default = default_step > FINE_STEP
+        if runs_default:
+            a_def = _run_child([*common, "--mode", "fmi", "--stop", repr(stop_default),
+                                "--npz", str(default_npz)])
+            b_def = _run_child([*common, "--mode", "inprocess", "--stop", repr(stop_default)])
+            with np.load(fine_npz) as f, np.load(default_npz) as d:
+                diff = _differences(f, d)
+        d_fmi = _run_child([*common, "--mode", "fmi-timed", "--step", repr(FINE_STEP),
+                            "--stop", repr(timed_stop)])
+        d_inp = _run_child([*common, "--mode", "inprocess-timed", "--step", repr(FINE_STEP),
+                            "--stop", repr(timed_stop)])
+
+    rows = []
+    rtf = a_fine["sim"] / a_fine["wall"]
+    rows.append(_row("a", f"{scenario}, {a_fine['sim']:g} s at h = {FINE_STEP:g} s over FMI: "
+                     "wall time", a_fine["wall"], "s", "simulated time", a_fine["sim"],
+                     a_fine["wall"] / a_fine["sim"], "<= 1 (aim 0.5)",
+                     a_fine["wall"] <= a_fine["sim"]))
+    rows.append(_row("a", f"  real-time factor at h = {FINE_STEP:g} s", rtf, "x", "", None,
+                     None, ">= 1 (aim 2)", rtf >= 1.0))
+    if runs_default:
+        rtf_d = a_def["sim"] / a_def["wall"]
+        rows.append(_row("a", f"{scenario}, {a_def['sim']:g} s at h = {default_step:g} s "
+                         "(default) over FMI: wall time", a_def["wall"], "s", "simulated time",
+                         a_def["sim"], a_def["wall"] / a_def["sim"], "<= 1 (aim 0.5)",
+                         a_def["wall"] <= a_def["sim"]))
+        rows.append(_row("a", f"  real-time factor at h = {default_step:g} s", rtf_d, "x", "",
+                         None, None, ">= 1 (aim 2)", rtf_d >= 1.0))
+        for name, (value, unit) in diff.items():
+            rows.append(_row("a", f"  max |h = {default_step:g} s run - h = {FINE_STEP:g} s "
+                             f"run| of {name}", value, unit))
+    ratio = a_fine["wall"] / b_fine["wall"]
+    rows.append(_row("b", f"same system in-process, h = {FINE_STEP:g} s: wall time",
+                     b_fine["wall"], "s", "", None, None))
+    rows.append(_row("b", f"  price of FMI (a)/(b) at h = {FINE_STEP:g} s", ratio, "x",
+                     "in-process wall", b_fine["wall"], ratio, "<= 1.3", ratio <= 1.3))
+    if runs_default:
+        ratio_d = a_def["wall"] / b_def["wall"]
+        rows.append(_row("b", f"same system in-process, h = {default_step:g} s: wall time",
+                         b_def["wall"], "s", "", None, None))
+        rows.append(_row("b", f"  price of FMI (a)/(b) at h = {default_step:g} s", ratio_d,
+                         "x", "in-process wall", b_def["wall"], ratio_d, "<= 1.3",
+                         ratio_d <= 1.3))
+    for comp, label in (("cavity", "Cavity"), ("vehicle", "Vehicle")):
+        f, i = d_fmi[comp], d_inp[comp]
+        rows.append(_row("d", f"{label} do_step at h = {FINE_STEP:g} s (FMI)", f["step"], "us",
+                         "in-process step", i["step"], f["step"] / i["step"]))
+        rows.append(_row("d", f"  {label} setReal + getReal around it", f["set"] + f["get"],
+                         "us", "", None, None))
+    for comp in d_fmi:
+        if comp not in ("cavity", "vehicle"):
+            f, i = d_fmi[comp], d_inp[comp]
+            total = f["set"] + f["step"] + f["get"]
+            rows.append(_row("d", f"  {comp}: set + do_step + get (FMI)", total, "us",
+                             "in-process step", i["step"], total / i["step"]))
+    rows.append(_row("e", f"peak resident memory of (a), h = {FINE_STEP:g} s",
+                     a_fine["rss_mb"], "MB", "in-process (b)", b_fine["rss_mb"],
+                     a_fine["rss_mb"] / b_fine["rss_mb"], "< 500 MB", a_fine["rss_mb"] < 500))
+    return {"benchmark": "loop", "scenario": scenario, "rows": rows, "notes": notes,
+            "machine": machine(), "quick": quick}
+
+
+def _differences(fine: Any, default: Any) -> dict[str, tuple[float, str]]:
+    """Largest differences at the sample times common to both runs."""
+    tf, td = fine["time"], default["time"]
+    n = min(len(tf), len(td))
+    if not np.allclose(tf[:n], td[:n], rtol=0, atol=1e-9):
+        raise RuntimeError("the two runs do not sample at the same times")
+    units = {"vehicle.depth": "m", "vehicle.attitude.theta": "rad",
+             "cavity.cavity.length": "m", "vehicle.planing.force.y": "N"}
+    return {name: (float(np.max(np.abs(fine[name][:n] - default[name][:n]))), units[name])
+            for name in COMPARED}
+
+
+def format_table(reports: list[dict[str, Any]]) -> str:
+    """One table of the rows of every report (also used by cosim/bench.py)."""
+    rows = [r for rep in reports for r in rep["rows"]]
+    lines = []
+    head = ("", "measure", "value", "baseline", "ratio", "target", "")
+    table = [head]
+    for r in rows:
+        base = ""
+        if r["baseline_value"] is not None:
+            base = f"{r['baseline']} {_fmt(r['baseline_value'])}".strip()
+        ok = "" if r["ok"] is None else ("ok" if r["ok"] else "SHORT")
+        table.append((r["id"], r["what"], f"{_fmt(r['value'])} {r['unit']}", base,
+                      "" if r["ratio"] is None else f"{r['ratio']:.2f}", r["target"], ok))
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    for j, row in enumerate(table):
+        lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _fmt(x: float) -> str:
+    if x == 0.0:
+        return "0"
+    a = abs(x)
+    if a >= 100:
+        return f"{x:.0f}"
+    if a >= 1:
+        return f"{x:.2f}"
+    if a >= 1e-3:
+        return f"{x:.4f}"
+    return f"{x:.2e}"
+
+
+def format_machine(m: dict[str, Any]) -> str:
+    return (f"machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy "
+            f"{m['numpy']}, FMPy {m['fmpy']}, pythonfmu {m['pythonfmu']}; {m['os']}; "
+            f"load average {m['load']:.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", default=None, help="default: depth-dqn-adrc when its FMUs "
+                   "are built, else depth-adrc-constant-cavity")
+    p.add_argument("--fmu-dir", default=None, help="default $SUPERCAV_FMU_DIR or build/fmus")
+    p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
+    p.add_argument("--json", metavar="OUT", help="also write the report as JSON")
+    p.add_argument("--child", metavar="OUT", help=argparse.SUPPRESS)
+    p.add_argument("--mode", help=argparse.SUPPRESS)
+    p.add_argument("--step", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--stop", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--npz", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    from cosim.system import default_fmu_dir
+
+    fmu_dir = Path(args.fmu_dir) if args.fmu_dir else default_fmu_dir()
+    if args.child:
+        if args.mode == "fmi":
+            out = child_fmi(args.scenario, fmu_dir, args.step, args.stop, Path(args.npz))
+        elif args.mode == "inprocess":
+            out = child_inprocess(args.scenario, args.step, args.stop)
+        elif args.mode == "fmi-timed":
+            out = child_fmi_timed(args.scenario, fmu_dir, args.step, args.stop)
+        elif args.mode == "inprocess-timed":
+            out = child_inprocess_timed(args.scenario, args.step, args.stop)
+        else:
+            raise SystemExit(f"unknown mode {args.mode}")
+        Path(args.child).write_text(json.dumps(out))
+        return 0
+    report = measure(fmu_dir, args.quick, args.scenario)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1))
+    else:
+        print(format_machine(report["machine"]))
+        for note in report["notes"]:
+            print(f"note: {note}")
+        print(format_table([report]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
