@@ -159,9 +159,11 @@ class PiVentilation:
         self.reset()
 
     def reset(self) -> None:
+        # before the first step the output is the integral's initial value, so that a
+        # controller started at a known flow gives that flow from t = 0
         self._integral = self.params.flow_initial
-        self._flow = 0.0
-        self._flow_unlimited = 0.0
+        self._flow_unlimited = self.params.flow_initial
+        self._flow = self._limit(self.params.flow_initial)
         self._feedforward = 0.0
         self._error = 0.0
 

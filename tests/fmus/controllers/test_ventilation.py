@@ -139,3 +139,9 @@ def test_negative_cavity_length_is_rejected() -> None:
     with pytest.raises(ModelInputError, match="cavity_length = -0.1"):
         PiVentilation().step(0.01, depth=5.0, speed=70.0, cavity_length=-0.1,
                              cavity_length_ref=1.8)
+
+
+def test_pi_output_before_the_first_step_is_the_initial_flow():
+    pi = PiVentilation(flow_initial=0.012)
+    assert pi.mass_flow == 0.012
+    assert pi.signals()["mass_flow"] == 0.012
