@@ -364,3 +364,19 @@ def main(argv: list[str] | None = None) -> int:
         text = " ".join(str(message).split())
         print(f"supercav {args.command}: {text}", file=sys.stderr)
         return 1
+
+
+def entry() -> None:
+    """Console entry point: `main()`, then leave without the interpreter's finalisation.
+
+    Every FMU is terminated and freed before this point and every file is closed. What is
+    skipped is the interpreter's teardown of the modules that the FMUs' embedded Python
+    loaded, where pythonfmu 0.7.0 and scipy's uarray release objects twice (see
+    docs/compliance.md); in some environments (a virtual environment, for one) that
+    corrupts the heap and turns a successful run into an abort at exit.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
