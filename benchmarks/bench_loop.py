@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import resource
 import subprocess
 import sys
@@ -90,12 +88,14 @@ def child_fmi(scenario: str, fmu_dir: Path, step: float | None, stop: float,
 
     raw, h, multiples = _raw(scenario, step)
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
+    cpu = time.process_time()
     result = simulate(system, progress=False)
+    cpu = time.process_time() - cpu
     if not result.ok:
         raise RuntimeError(f"{scenario} at h = {h:g}: {result.status_line()}")
     np.savez(out, time=result.time, **{n: result[n] for n in COMPARED})
-    return {"wall": result.wall_time, "sim": stop, "step": h, "multiples": multiples,
-            "rss_mb": _peak_rss_mb(), "steps": system.n_steps}
+    return {"wall": result.wall_time, "cpu": cpu, "sim": stop, "step": h,
+            "multiples": multiples, "rss_mb": _peak_rss_mb(), "steps": system.n_steps}
 
 
 def child_inprocess(scenario: str, step: float | None, stop: float) -> dict[str, Any]:
@@ -103,12 +103,14 @@ def child_inprocess(scenario: str, step: float | None, stop: float) -> dict[str,
 
     _, h, multiples = _raw(scenario, step)
     system = InProcessSystem(scenario, h, stop, multiples=multiples)
-    t0 = time.perf_counter()
+    t0, cpu = time.perf_counter(), time.process_time()
     system.initialize()
     t_init = time.perf_counter() - t0
     wall = system.run()
+    cpu = time.process_time() - cpu
     # the master's wall time includes instantiation and initialisation: so does this one
-    return {"wall": wall + t_init, "loop": wall, "sim": stop, "step": h, "rss_mb": _peak_rss_mb()}
+    return {"wall": wall + t_init, "cpu": cpu, "loop": wall, "sim": stop, "step": h,
+            "rss_mb": _peak_rss_mb()}
 
 
 def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> dict[str, Any]:
@@ -175,6 +177,12 @@ def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> d
                 a[3] += 1
             if block is not None:
                 buf[layout.sig_lo:layout.sig_hi] = block[k]
+            if (k + 1) % system.output_every == 0:
+                for p in plans:  # as the master: outputs only recorded, read at the samples
+                    if getattr(p, "record_out", None) is not None:  # older masters: none
+                        c0 = clock()
+                        p.record_out(k)
+                        acc[p.name][2] += clock() - c0
     finally:
         for slave in slaves.values():
             slave.free()
@@ -203,24 +211,6 @@ def _run_child(args: list[str]) -> dict[str, Any]:
         if proc.returncode != 0:
             raise RuntimeError(f"benchmark child {' '.join(args)} failed:\n{proc.stderr}")
         return json.loads(out.read_text())
-
-
-def machine() -> dict[str, Any]:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import fmpy
-    import pythonfmu
-
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "fmpy": fmpy.__version__,
-            "pythonfmu": pythonfmu.__version__, "os": platform.platform(),
-            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")}
 
 
 def _row(id_: str, what: str, value: float, unit: str, base_name: str = "",
@@ -267,6 +257,8 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str
                      a_fine["wall"] <= a_fine["sim"]))
     rows.append(_row("a", f"  real-time factor at h = {FINE_STEP:g} s", rtf, "x", "", None,
                      None, ">= 1 (aim 2)", rtf >= 1.0))
+    rows.append(_row("a", "  CPU time of that run (the machine may be shared)", a_fine["cpu"],
+                     "s"))
     if runs_default:
         rtf_d = a_def["sim"] / a_def["wall"]
         rows.append(_row("a", f"{scenario}, {a_def['sim']:g} s at h = {default_step:g} s "
@@ -275,6 +267,7 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str
                          a_def["wall"] <= a_def["sim"]))
         rows.append(_row("a", f"  real-time factor at h = {default_step:g} s", rtf_d, "x", "",
                          None, None, ">= 1 (aim 2)", rtf_d >= 1.0))
+        rows.append(_row("a", "  CPU time of that run", a_def["cpu"], "s"))
         for name, (value, unit) in diff.items():
             rows.append(_row("a", f"  max |h = {default_step:g} s run - h = {FINE_STEP:g} s "
                              f"run| of {name}", value, unit))
@@ -305,6 +298,8 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str
     rows.append(_row("e", f"peak resident memory of (a), h = {FINE_STEP:g} s",
                      a_fine["rss_mb"], "MB", "in-process (b)", b_fine["rss_mb"],
                      a_fine["rss_mb"] / b_fine["rss_mb"], "< 500 MB", a_fine["rss_mb"] < 500))
+    from cosim.bench import machine
+
     return {"benchmark": "loop", "scenario": scenario, "rows": rows, "notes": notes,
             "machine": machine(), "quick": quick}
 
@@ -319,46 +314,6 @@ def _differences(fine: Any, default: Any) -> dict[str, tuple[float, str]]:
              "cavity.cavity.length": "m", "vehicle.planing.force.y": "N"}
     return {name: (float(np.max(np.abs(fine[name][:n] - default[name][:n]))), units[name])
             for name in COMPARED}
-
-
-def format_table(reports: list[dict[str, Any]]) -> str:
-    """One table of the rows of every report (also used by cosim/bench.py)."""
-    rows = [r for rep in reports for r in rep["rows"]]
-    lines = []
-    head = ("", "measure", "value", "baseline", "ratio", "target", "")
-    table = [head]
-    for r in rows:
-        base = ""
-        if r["baseline_value"] is not None:
-            base = f"{r['baseline']} {_fmt(r['baseline_value'])}".strip()
-        ok = "" if r["ok"] is None else ("ok" if r["ok"] else "SHORT")
-        table.append((r["id"], r["what"], f"{_fmt(r['value'])} {r['unit']}", base,
-                      "" if r["ratio"] is None else f"{r['ratio']:.2f}", r["target"], ok))
-    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
-    for j, row in enumerate(table):
-        lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
-        if j == 0:
-            lines.append("  ".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
-def _fmt(x: float) -> str:
-    if x == 0.0:
-        return "0"
-    a = abs(x)
-    if a >= 100:
-        return f"{x:.0f}"
-    if a >= 1:
-        return f"{x:.2f}"
-    if a >= 1e-3:
-        return f"{x:.4f}"
-    return f"{x:.2e}"
-
-
-def format_machine(m: dict[str, Any]) -> str:
-    return (f"machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy "
-            f"{m['numpy']}, FMPy {m['fmpy']}, pythonfmu {m['pythonfmu']}; {m['os']}; "
-            f"load average {m['load']:.2f}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -394,6 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
     else:
+        from cosim.bench import format_machine, format_table
+
         print(format_machine(report["machine"]))
         for note in report["notes"]:
             print(f"note: {note}")

@@ -7,7 +7,9 @@ Row (c) of `supercav bench`. A chain of three TestGain FMUs (y = k u: the FMU do
 nothing, so what is measured is the calling) driven by a constant signal:
 
 - master: `cosim.simulate` on the chain, recording every output at every step (the
-  default), so the figure includes the signals, the recording and the status checks;
+  default), so the figure includes the signals, the recording and the status checks; its
+  wall time less that of a 10-step run, so that instantiation and initialisation (which
+  the bare loops leave out) cancel;
 - bare FMPy: the loop one writes by hand on FMPy's FMU2Slave, per FMU per step
   `setReal([u], [x])`, `doStep(t, h)`, `getReal([y])`;
 - raw calls: the same three calls through the FMI functions themselves (ctypes, arrays
@@ -38,6 +40,7 @@ for _p in (str(ROOT), str(HERE)):
 
 N_FMUS = 3
 H = 1e-3
+SHORT = 10  # steps of the run whose wall time is the master's fixed cost
 SYSTEM = """
 [components.g1]
 fmu = "TestGain.fmu"
@@ -129,17 +132,20 @@ def measure(fmu_dir: Path, steps: int, repeat: int) -> dict[str, Any]:
 
     if not (fmu_dir / "TestGain.fmu").is_file():
         build_all(fmu_dir, names=["TestGain"])
-    best = {"master": math.inf, "bare": math.inf, "raw": math.inf}
+    best = {"master": math.inf, "short": math.inf, "bare": math.inf, "raw": math.inf}
     with tempfile.TemporaryDirectory(prefix="supercav_bench_") as tmp:
         path = Path(tmp) / "chain.toml"
         path.write_text(SYSTEM.format(stop=steps * H, step=H))
         system = load_system(path, fmu_dir=fmu_dir)
-        master(load_system(path, fmu_dir=fmu_dir, stop_time=10 * H))  # warm the imports
+        short = load_system(path, fmu_dir=fmu_dir, stop_time=SHORT * H)
+        master(short)  # warm the imports
         for _ in range(repeat):
             best["master"] = min(best["master"], master(system))
+            best["short"] = min(best["short"], master(short))
             best["bare"] = min(best["bare"], bare(fmu_dir, steps))
             best["raw"] = min(best["raw"], raw_calls(fmu_dir, steps))
     us = {k: v / (steps * N_FMUS) * 1e6 for k, v in best.items()}
+    us["master"] = (best["master"] - best["short"]) / ((steps - SHORT) * N_FMUS) * 1e6
     ratio = us["master"] / us["bare"]
     rows = [
         {"id": "c", "what": "master: us per FMU per macro step (3 TestGain, recording all)",
@@ -165,12 +171,12 @@ def main(argv: list[str] | None = None) -> int:
     from cosim.system import default_fmu_dir
 
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else default_fmu_dir()
-    steps, repeat = (500, 1) if args.quick else (args.steps, args.repeat)
+    steps, repeat = (1000, 2) if args.quick else (args.steps, args.repeat)
     report = measure(fmu_dir, steps, repeat)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
     else:
-        from bench_loop import format_table
+        from cosim.bench import format_table
 
         print(format_table([report]))
     return 0

@@ -22,17 +22,17 @@ else is what the master and the FMU wrappers do, so that the two runs give the s
   decision interval), and the outputs are the values the FMU publishes.
 
 The wiring is the one of the depth scenarios (the [connections] of
-cosim/scenarios/depth-*.toml); the order, step multiples and signals are read from the
-scenario file, and a scenario with component parameters is refused rather than run
-differently.
+cosim/scenarios/depth-*.toml); the order, step multiples, signals and the controllers'
+parameters are read from the scenario file, and a scenario that sets parameters of the
+Cavity, the Vehicle or the DQN is refused rather than run differently.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -48,11 +48,7 @@ from cosim.system import read_toml, resolve_source  # noqa: E402
 from fmus.cavity.cavity_fmu import Cavity as CavityFmu  # noqa: E402  (start values only)
 from fmus.cavity.model import CavityInputs, CavityModel, CavityParams  # noqa: E402
 from fmus.common.errors import ModelValidityError  # noqa: E402
-from fmus.controllers.adrc import AdrcPitch  # noqa: E402
-from fmus.controllers.depth_loop import DepthLoop  # noqa: E402
 from fmus.controllers.dqn_policy import DqnPolicy  # noqa: E402
-from fmus.controllers.pid import PidPitch  # noqa: E402
-from fmus.controllers.ventilation import ConstantVentilation, PiVentilation  # noqa: E402
 from fmus.vehicle.model import VehicleModel  # noqa: E402
 from fmus.vehicle.params import VehicleInputs, VehicleParams  # noqa: E402
 from fmus.vehicle.vehicle_fmu import Vehicle as VehicleFmu  # noqa: E402  (start values only)
@@ -69,13 +65,20 @@ RECORDED = ("vehicle.depth", "vehicle.depth_rate", "vehicle.position.x", "vehicl
             "cavity.sigma.cavity", "ventilation.ventilation.mass_flow", "pitch.delta_h",
             "depth.theta_ref", "cavity.station[20].radius", "cavity.station[20].offset.y")
 
-_CONTROLLERS = {  # FMU file -> (role, controller class, output signal); DQN apart
-    "PitchADRC.fmu": ("pitch", AdrcPitch, "delta_h"),
-    "PitchPID.fmu": ("pitch", PidPitch, "delta_h"),
-    "DepthLoop.fmu": ("depth", DepthLoop, "theta_ref"),
-    "VentilationPI.fmu": ("ventilation", PiVentilation, "mass_flow"),
-    "VentilationConstant.fmu": ("ventilation", ConstantVentilation, "mass_flow"),
+_CONTROLLERS = {  # FMU file -> (role, module of its slave class under fmus.controllers)
+    "PitchADRC.fmu": ("pitch", "pitch_adrc_fmu"),
+    "PitchPID.fmu": ("pitch", "pitch_pid_fmu"),
+    "DepthLoop.fmu": ("depth", "depth_loop_fmu"),
+    "VentilationPI.fmu": ("ventilation", "ventilation_pi_fmu"),
+    "VentilationConstant.fmu": ("ventilation", "ventilation_constant_fmu"),
 }
+_ROLE_OUTPUT = {"depth": ("theta_ref", "theta_ref"), "pitch": ("delta_h", "delta_h"),
+                "ventilation": ("ventilation.mass_flow", "mass_flow")}
+"""role -> (the FMU output the loop passes on, the Bus attribute that holds it)"""
+_BUS_INPUT = {"depth_ref": "depth_ref", "depth": "depth", "depth_rate": "depth_rate",
+              "theta_ref": "theta_ref", "theta": "theta", "omega_z": "omega_z",
+              "speed": "speed", "cavity.length": "length", "cavity.length_ref": "length_ref"}
+"""FMU input name of a controller -> the Bus attribute that drives it"""
 
 
 def _starts(variables: tuple) -> dict[str, Any]:
@@ -231,32 +234,35 @@ class VehicleStep:
 
 
 class ControllerStep:
-    """What fmus/controllers/controller_slave.py does: step over the held time, publish."""
+    """What fmus/controllers/controller_slave.py does: the controller class of the FMU built
+    from its parameters (the table's start values, or the scenario's), stepped over the
+    held time on the inputs at the start of the step; its outputs published after."""
 
-    def __init__(self, bus: Bus, name: str, cls: type, signal: str) -> None:
-        self.bus, self.name, self.cls, self.signal = bus, name, cls, signal
+    def __init__(self, bus: Bus, name: str, slave: type,
+                 parameters: dict[str, Any] | None = None) -> None:
+        self.bus, self.name, self.slave = bus, name, slave
+        starts = _starts(slave.VARIABLES)
+        values = {**starts, **(parameters or {})}
+        unknown = set(parameters or {}) - set(slave.PARAMETERS)
+        if unknown:
+            raise ValueError(f"{slave.__name__}: unknown parameter(s) {sorted(unknown)}")
+        # the FMU keeps a Real parameter as a float64, an Integer as an int
+        self.kwargs = {kw: type(starts[n])(values[n]) for n, kw in slave.PARAMETERS.items()}
+        self.inputs = [(kw, _BUS_INPUT[n]) for n, kw in slave.INPUTS.items()]
+        output, self.target = _ROLE_OUTPUT[name]
+        self.signal = slave.SIGNALS[output]
         self.model: Any = None
         self.last: float | None = None
-        self.inputs: Callable[[], dict[str, float]] = {
-            "depth": lambda: {"depth_ref": bus.depth_ref, "depth": bus.depth,
-                              "depth_rate": bus.depth_rate},
-            "pitch": lambda: {"theta_ref": bus.theta_ref, "theta": bus.theta,
-                              "omega_z": bus.omega_z},
-            "ventilation": lambda: {"depth": bus.depth, "speed": bus.speed,
-                                    "cavity_length": bus.length,
-                                    "cavity_length_ref": bus.length_ref},
-        }[name]
-        self.target = {"depth": "theta_ref", "pitch": "delta_h",
-                       "ventilation": "mass_flow"}[name]
 
     def build(self) -> None:
-        self.model = self.cls()
+        self.model = self.slave.CONTROLLER(**self.kwargs)
         self.last = None
         self.publish()
 
     def step(self, t: float, dt: float) -> None:
         held = dt if self.last is None else self.last
-        self.model.step(held, **self.inputs())
+        bus = self.bus
+        self.model.step(held, **{kw: getattr(bus, attr) for kw, attr in self.inputs})
         self.last = dt
         self.publish()
 
@@ -283,7 +289,7 @@ class DqnStep:
     def build(self) -> None:
         self.model = DqnPolicy.load(self.path)
         self.interval = 0.0 or self.model.decision_interval  # parameter default 0: the policy's
-        self.model.decide(**self.kwargs())
+        # no decision before the first step: the FMU has no feedthrough at t0 either
         self.bus.mass_flow = self.model.mass_flow
 
     def step(self, t: float, dt: float) -> None:
@@ -306,8 +312,10 @@ class InProcessSystem:
         self.h = float(step if step is not None else exp["step"])
         self.n = round((self.stop - self.start) / self.h)
         comps = raw["components"]
-        if any(c.get("parameters") for c in comps.values()):
-            raise ValueError(f"{scenario}: component parameters are not supported in-process")
+        for name, comp in comps.items():
+            if comp.get("parameters") and Path(comp["fmu"]).name not in _CONTROLLERS:
+                raise ValueError(f"{scenario}: parameters of {name} are not supported "
+                                 "in-process (only the controllers')")
         mult = dict(exp.get("step_multiples", {}))
         mult.update({k: c["step_multiple"] for k, c in comps.items() if "step_multiple" in c})
         mult.update(multiples or {})
@@ -322,8 +330,10 @@ class InProcessSystem:
             elif fmu == "VentilationDQN.fmu" and name == "ventilation":
                 made[name] = DqnStep(bus, policy)
             elif fmu in _CONTROLLERS and _CONTROLLERS[fmu][0] == name:
-                role, cls, signal = _CONTROLLERS[fmu]
-                made[name] = ControllerStep(bus, role, cls, signal)
+                role, module = _CONTROLLERS[fmu]
+                slave = getattr(importlib.import_module(f"fmus.controllers.{module}"),
+                                fmu.removesuffix(".fmu"))
+                made[name] = ControllerStep(bus, role, slave, comp.get("parameters"))
             else:
                 raise ValueError(f"{scenario}: component {name} ({fmu}) is not one of the "
                                  "depth scenarios' components")

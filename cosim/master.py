@@ -7,7 +7,8 @@ come from (one `ndarray.take` gathers them into a ctypes-shared array), and the 
 references with a ctypes array that *is* the component's slice of the buffer, so that
 `fmi2GetReal` writes straight into it. The macro step then makes one set, one step and one
 get per FMU, through FMPy's ctypes functions with arrays prepared once: no dictionaries, no
-allocation, no Python-level FMI wrappers in the loop.
+allocation, no Python-level FMI wrappers in the loop. Integer and Boolean outputs that feed
+no input are read only when a sample is recorded (an output holds between its FMU's steps).
 
 Time is `start + k*h` at every macro step, never an accumulated sum. A component with step
 multiple m steps at every m-th macro step, over m*h (the last one cut at the stop time).
@@ -161,8 +162,15 @@ class _Plan:
         self.set_real, self.do_step, self.get_real = (
             f["fmi2SetReal"], f["fmi2DoStep"], f["fmi2GetReal"])
         self.extra_in = self._extra_in(typed_in, f, buf, index)
+        # Integer and Boolean outputs: those that feed an input are read at every step, those
+        # only recorded when a sample is taken (an output holds between the FMU's steps)
+        sources = {c.source for c in system.connections}
         other_out = [n for n in outs if variables[n].type != "Real"]
-        self.extra_out = self._extra_out(other_out, variables, name, layout, f, buf, index)
+        self.extra_out = self._extra_out([n for n in other_out if f"{name}.{n}" in sources],
+                                         variables, name, layout, f, buf, index)
+        self.record_out = self._extra_out(
+            [n for n in other_out if f"{name}.{n}" not in sources], variables, name, layout,
+            f, buf, index)
 
     def _extra_in(self, typed_in: dict[str, list[tuple[int, int]]], f: dict[str, Any],
                   buf: np.ndarray, index: int) -> Any:
@@ -231,14 +239,17 @@ class _Plan:
                 raise _StepFailure(self.index, "fmi2GetReal", status, k)
         if self.extra_out is not None:
             self.extra_out(k)
+        if self.record_out is not None:
+            self.record_out(k)
 
 
 # ---------------------------------------------------------------------------- loops
 def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
                        start: float, h: float, sig_lo: int, sig_hi: int,
                        sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
-                       rec_every: int, row: int) -> int:
+                       rec_every: int, row: int, rec_reads: list[Any] | None = None) -> int:
     take = buf.take
+    reads = rec_reads or ()
     k = k0
     try:
         for k in range(k0, k1):
@@ -269,6 +280,8 @@ def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: 
             if sig_block is not None:
                 buf[sig_lo:sig_hi] = sig_block[k - k0]
             if (k + 1) % rec_every == 0:
+                for read in reads:
+                    read(k)
                 take(rec_index, None, rec[row], "clip")
                 row += 1
     except _StepFailure as failure:
@@ -284,8 +297,9 @@ def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: 
 def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
                  start: float, h: float, sig_lo: int, sig_hi: int,
                  sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
-                 rec_every: int, row: int) -> int:
+                 rec_every: int, row: int, rec_reads: list[Any] | None = None) -> int:
     take = buf.take
+    reads = rec_reads or ()
     k = k0
     try:
         for k in range(k0, k1):
@@ -325,6 +339,8 @@ def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
             if sig_block is not None:
                 buf[sig_lo:sig_hi] = sig_block[k - k0]
             if (k + 1) % rec_every == 0:
+                for read in reads:
+                    read(k)
                 take(rec_index, None, rec[row], "clip")
                 row += 1
     except _StepFailure as failure:
@@ -393,6 +409,7 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
             buf.take(rec_index, None, rec[0], "clip")
             row = 1
             rows = [p.row() for p in plans]
+            rec_reads = [p.record_out for p in plans if p.record_out is not None]
             loop = _loop_jacobi if system.algorithm == "jacobi" else _loop_gauss_seidel
             bar = _progress_bar(progress, n, system.name)
             try:
@@ -403,7 +420,7 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
                         times = start + np.arange(k0 + 1, k1 + 1) * h
                         block = np.column_stack([s.evaluate(times) for s in layout.varying])
                     row = loop(rows, buf, k0, k1, n, start, h, layout.sig_lo, layout.sig_hi,
-                               block, rec, rec_index, rec_every, row)
+                               block, rec, rec_index, rec_every, row, rec_reads)
                     if bar is not None:
                         bar.update(k1 - k0)
             finally:

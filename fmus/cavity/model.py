@@ -54,6 +54,13 @@ class CavityModel:
         self._store = st.SliceStore(self.params.max_slices)
         self._gas = GasLaw(self.params)
         self._rows = self._bind_rows()
+        prm = self.params
+        # constants of every internal step, in the order _run unpacks them
+        kr = 4.0 * math.pi / (prm.icsep_a ** 2) / prm.rho
+        self._consts = (prm.dt, prm.rho, kr * prm.dt * prm.dt,
+                        2.0 * math.pi / prm.icsep_a * prm.cavitator_radius, prm.cavitator_area,
+                        prm.closure_area, prm.slice_every, prm.rho * prm.gravity,
+                        prm.p_surface, prm.p_vapour, prm.cx0, self._store.max_slices)
         self._sc = dict.fromkeys(_SCALARS, 0.0)
         self._sc["dt"] = self.params.dt
         self._step = 0
@@ -188,26 +195,22 @@ class CavityModel:
 
     def _run(self, n: int, u: tuple[float, ...], frozen: bool) -> None:
         """n internal steps with inputs u held. frozen=True keeps p_c fixed (steady pre-roll)."""
-        prm = self.params
         sto = self._store
         sc = self._sc
         x0, y0, z0, vx, vy, vz, phi, theta, psi, _fx, fy, fz, mdot, p_override = u
         override = p_override == p_override
-        dt = prm.dt
+        (dt, rho, pkd_fac, rate_c, sn, s_close, every, rho_grav, p_surf, p_v, cx0,
+         max_slices) = self._consts
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         # Side force only (body y, z) rotated into the launch frame (rows 2-3, columns 2-3
         # of R_LB, see fmus/common/frames.py); stored per slice as -F / rho.
         cf, sf = math.cos(phi), math.sin(phi)
         ct, st_ = math.cos(theta), math.sin(theta)
         cp, sp = math.cos(psi), math.sin(psi)
-        fy_r = -(ct * cf * fy - ct * sf * fz) / prm.rho
-        fz_r = -((sp * st_ * cf + cp * sf) * fy + (cp * cf - sp * st_ * sf) * fz) / prm.rho
-        q = 0.5 * prm.rho * speed * speed
-        kr = 4.0 * math.pi / (prm.icsep_a ** 2) / prm.rho
-        pkd_fac = kr * dt * dt
-        rate_fac = 2.0 * math.pi / prm.icsep_a * prm.cavitator_radius * speed * dt
-        sn, s_close, every = prm.cavitator_area, prm.closure_area, prm.slice_every
-        rho_grav, p_surf, p_v, cx0 = prm.rho * prm.gravity, prm.p_surface, prm.p_vapour, prm.cx0
+        fy_r = -(ct * cf * fy - ct * sf * fz) / rho
+        fz_r = -((sp * st_ * cf + cp * sf) * fy + (cp * cf - sp * st_ * sf) * fz) / rho
+        q = 0.5 * rho * speed * speed
+        rate_fac = rate_c * speed * dt
         two_v_over_dt = 2.0 * speed / dt  # den = 2 V S / dt gives half-step increments
         # Drift rate at birth (nothing ahead yet, S = Sn): the trapezoid's first half step.
         u_birth_y, u_birth_z = fy_r / (two_v_over_dt * sn), fz_r / (two_v_over_dt * sn)
@@ -215,6 +218,8 @@ class CavityModel:
         (birth, state, r_x, r_p, r_pkd, r_vod, r_f2, r_s, r_d, r_w, r_h2, r_u2, r_uy,
          tmp_a, tmp_b, cum_row, mask_row, c_half, c_sn, c_close, c_g) = self._rows
         accumulate, reduce_max = np.add.accumulate, np.maximum.reduce
+        add, subtract, multiply, divide, maximum, less_equal = (
+            np.add, np.subtract, np.multiply, np.divide, np.maximum, np.less_equal)
         step, path = self._step, sc["path"]
         mass, injected, leaked, vented = sc["mass"], sc["injected"], sc["leaked"], sc["vented"]
         p_c, m_out = sc["p_c"], sc["m_out"]
@@ -232,7 +237,7 @@ class CavityModel:
                 # Only a steady pre-roll climbing faster than its held p_c allows could
                 # give sigma_b < 0; clamp rather than take the root of a negative Cx.
                 cx = cx0 * (1.0 + sigma_b) if sigma_b > 0.0 else cx0
-                if lo <= 1 or n_open >= sto.max_slices:
+                if lo <= 1 or n_open >= max_slices:
                     sto.lo, sto.n_open, sto.has_marker = lo, n_open, has_marker
                     sto.make_room()
                     lo = sto.lo
@@ -250,7 +255,7 @@ class CavityModel:
             # a = k (p_inf_i - p_c) / rho: exact while p_c is held over the step. The closed
             # marker is advanced too, so the closure interpolation sees one time level.
             a = tmp_a[lo:hi]
-            np.subtract(r_pkd[lo:hi], pkd_fac * p_c, a)
+            subtract(r_pkd[lo:hi], pkd_fac * p_c, a)
             d = r_d[lo:hi]
             d -= a
             a *= c_half
@@ -270,15 +275,15 @@ class CavityModel:
             # Step 5: the closure is the first closed slice counted from the cavitator (the
             # marker itself when nothing new closed).
             msk = mask_row[lo:hi]
-            np.less_equal(s, c_close, msk)
+            less_equal(s, c_close, msk)
             j = int(msk.argmax())
             # Trapezoid volume over each slice's gap w to its younger neighbour (or to the
             # cavitator, whose section Sn sits in the free column lo - 1): cum = 2 Vol_ahead.
             r_s[lo - 1] = sn
             w = r_w[lo:hi]
             sw = tmp_b[lo:hi]
-            np.multiply(s, w, sw)
-            np.multiply(r_s[lo - 1:hi - 1], w, a)
+            multiply(s, w, sw)
+            multiply(r_s[lo - 1:hi - 1], w, a)
             sw += a
             cum = cum_row[lo:hi]
             accumulate(sw, 0, None, cum)
@@ -294,12 +299,12 @@ class CavityModel:
             h2 = r_h2[:, lo:hi]
             u2 = r_u2[:, lo:hi]
             h2 += u2
-            np.maximum(s, c_sn, out=a)
+            maximum(s, c_sn, out=a)
             a *= r_vod[lo:hi]
-            np.divide(r_f2[:, lo:hi], a, u2)
-            np.multiply(cum, c_g, sw)
+            divide(r_f2[:, lo:hi], a, u2)
+            multiply(cum, c_g, sw)
             sw /= a
-            r_uy[lo:hi] += sw
+            add(u2[0], sw, u2[0])  # u2[0] is u_y's row
             h2 += u2
             if n_open:
                 io = lo + n_open - 1
@@ -470,8 +475,19 @@ class CavityModel:
         the model has moved it (cavitator_position), with `velocity` and `attitude` (launch
         frame, rad) held: what station_geometry gives for that pose, without building it
         (the Cavity FMU's per-step path)."""
-        u = unpack_pose(self.cavitator_position, velocity, attitude)
-        return station_geometry_into(self._store, self.params, u, self._sc["x_closure"], out)
+        sc = self._sc
+        x, y, z = sc["x"], sc["y"], sc["z"]
+        v = velocity.tolist() if type(velocity) is np.ndarray else None
+        a = attitude.tolist() if type(attitude) is np.ndarray else None
+        if (v is None or a is None or len(v) != 3 or len(a) != 3 or velocity.ndim != 1
+                or attitude.ndim != 1 or type(v[0]) is not float or type(a[0]) is not float
+                or not math.isfinite(x + y + z + v[0] + v[1] + v[2] + a[0] + a[1] + a[2])
+                or v[0] <= 0.0):
+            # anything unusual: the checked path, which names what is wrong
+            u = unpack_pose(self.cavitator_position, velocity, attitude)
+        else:
+            u = (x, y, z, *v, *a)
+        return station_geometry_into(self._store, self.params, u, sc["x_closure"], out)
 
     # -------------------------------------------------------------------- state
     def get_state(self) -> dict[str, np.ndarray]:

@@ -99,22 +99,24 @@ def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[f
     r10, r11, r12 = st_, ct * cf, -ct * sf
     r20, r21, r22 = -sp * ct, sp * st_ * cf + cp * sf, -sp * st_ * sf + cp * cf
     x_cav, vx = u[0], u[3]
-    xk = x_cav - s_k * r00
-    yzk = np.array([[u[1]], [u[2]]]) - s_k * np.array([[r10], [r20]])
+    # every constant the rows need, as (k, 1) columns of one array
+    c = np.array((x_cav, u[1], u[2], r00, r10, r20, r11, r12, r21, r22, r01 * vx, r02 * vx))
+    # the stations' launch positions, x_cav - s_k R_LB[0, 0] and so on
+    pos = c[0:3, None] - s_k * c[3:6, None]
+    xk = pos[0]
     dt = params.dt
-    xs = store.birth[st.X, lo:hi][::-1]  # oldest first: ascending x
-    if (xs[1:] < xs[:-1]).any():
-        raise ModelValidityError(
-            "slice positions are not ordered in launch x (the station lookup needs a "
-            "cavitator path monotone in x: forward flight and cavitator positions that follow "
-            "the velocity)"
-        )
+    _check_order(store, lo, hi)
+    xs = store.birth[st.X, lo:hi][::-1].copy()  # oldest first: ascending x
     # Work on the slices around the stations only (plus two on each side for the slopes).
-    j0 = max(int(xs.searchsorted(np.minimum.reduce(xk))) - 2, 0)
-    j1 = min(int(xs.searchsorted(np.maximum.reduce(xk))) + 2, n)
+    if _ascending(s_k):  # xk is monotone in s: its extremes are its ends
+        x_min, x_max = (xk.item(-1), xk.item(0)) if r00 >= 0.0 else (xk.item(0), xk.item(-1))
+    else:
+        x_min, x_max = np.minimum.reduce(xk), np.maximum.reduce(xk)
+    j0 = max(int(xs.searchsorted(x_min)) - 2, 0)
+    j1 = min(int(xs.searchsorted(x_max)) + 2, n)
     if j1 - j0 < 2:
         j0, j1 = (0, 2) if j0 == 0 else (j1 - 2, j1)
-    xs = np.ascontiguousarray(xs[j0:j1])
+    xs = xs[j0:j1]
     m = j1 - j0
     sub = slice(hi - j1, hi - j0)  # the same slices in store order (youngest first)
     b = store.birth[:, sub][:, ::-1]
@@ -122,40 +124,88 @@ def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[f
     # per slice: radius, centre y, z (the rows with a slope), radius rate, drift steps
     f = np.empty((6, m))
     rs = f[0]
-    np.maximum(z[st.S], 0.0, rs)
+    np.maximum(z[st.S], 0.0, out=rs)
     rs *= 1.0 / math.pi
     np.sqrt(rs, rs)
     np.add(b[st.Y:st.Z + 1], z[st.HY:st.HZ + 1], f[1:3])
     # dR/dt = dS/dt / (2 pi R), with R >= Rn so a closing slice's rate stays bounded.
     rdot = f[3]
-    np.maximum(rs, params.cavitator_radius, rdot)
+    np.maximum(rs, params.cavitator_radius, out=rdot)
     rdot *= 2.0 * math.pi * dt
     np.divide(z[st.D], rdot, rdot)
     f[4:6] = z[st.UYD:st.UZD + 1]
     dx = xs[1:] - xs[:-1]
-    xm = 0.5 * (xs[1:] + xs[:-1])
+    xm = xs[1:] + xs[:-1]
+    xm *= 0.5
     dx[dx == 0.0] = np.inf  # slices born at one point (a held position): no slope there
     # Chord slopes are second-order accurate at the chord midpoints; interpolating those
     # keeps the spatial derivative second order at the station.
     chords = f[0:3, 1:] - f[0:3, :-1]
     chords /= dx
     at = [_interp(xk, xs, row) for row in f]  # rs, cy, cz, rdot, uyd, uzd at the stations
-    vs = vx * np.array([_interp(xk, xm, row) for row in chords])  # vx d/dx of rs, cy, cz
+    vs = np.array([_interp(xk, xm, row) for row in chords])  # d/dx of rs, cy, cz
+    vs *= vx
     out[0] = at[0]
     np.add(at[3], vs[0], out[1])
-    offset = np.array(at[1:3]) - yzk
+    offset = np.array(at[1:3])
+    offset -= pos[1:3]
     w = np.array(at[4:6])
     w *= 2.0 / dt
     w += vs[1:3]
     # Launch to body is R_LB^T: body components are dot products with R_LB's columns; the
     # launch offset has no x part, the axis point's velocity has x part v_x.
-    col1, col2 = np.array([[r11], [r12]]), np.array([[r21], [r22]])
-    np.multiply(col1, offset[0], out[2:4])
-    out[2:4] += col2 * offset[1]
-    np.multiply(col1, w[0], out[4:6])
-    np.add(np.array([[r01 * vx], [r02 * vx]]), out[4:6], out[4:6])
-    out[4:6] += col2 * w[1]
+    col1, col2 = c[6:8, None], c[8:10, None]
+    body = out[2:4]
+    np.multiply(col1, offset[0], body)
+    body += col2 * offset[1]
+    body = out[4:6]
+    np.multiply(col1, w[0], body)
+    np.add(c[10:12, None], body, body)
+    body += col2 * w[1]
     inside = (xk >= x_closure) & (xk <= x_cav)
     if not inside.all():
         out[:, ~inside] = 0.0
     return inside
+
+
+def _check_order(store: st.SliceStore, lo: int, hi: int) -> None:
+    """Raise unless the live slices' launch x never increases from the youngest (store
+    order): what the station lookup needs. A birth never changes the older slices, so only
+    those born since the last call are compared (store.ordered: the columns known to be in
+    order, forgotten when the store is reset, compacted or restored)."""
+    a, b = store.ordered
+    x = store.birth[st.X]
+    if a <= lo and hi <= b:
+        return
+    if lo < a < hi <= b:
+        if a - lo <= 8:
+            bad = any(x.item(j) < x.item(j + 1) for j in range(lo, a))
+        else:
+            new = x[lo:a + 1]
+            bad = bool((new[:-1] < new[1:]).any())
+        top = b
+    else:
+        live = x[lo:hi]
+        bad = bool((live[:-1] < live[1:]).any())
+        top = hi
+    if bad:
+        raise ModelValidityError(
+            "slice positions are not ordered in launch x (the station lookup needs a "
+            "cavitator path monotone in x: forward flight and cavitator positions that follow "
+            "the velocity)"
+        )
+    store.ordered = (lo, top)
+
+
+_ASCENDING: dict[int, tuple[np.ndarray, bool]] = {}
+
+
+def _ascending(s_k: np.ndarray) -> bool:
+    """Whether the station positions never decrease (kept per array object, which the
+    cache holds, so that its id cannot be reused)."""
+    hit = _ASCENDING.get(id(s_k))
+    if hit is None or hit[0] is not s_k:
+        if len(_ASCENDING) > 64:
+            _ASCENDING.clear()
+        hit = _ASCENDING[id(s_k)] = (s_k, bool(np.all(s_k[1:] >= s_k[:-1])))
+    return hit[1]

@@ -49,6 +49,13 @@ class SliceStore:
         self.lo = self.cap
         self.n_open = 0
         self.has_marker = False
+        self.forget_order()
+
+    def forget_order(self) -> None:
+        """Columns [a, b) of `ordered` have been checked to have non-increasing birth x
+        (stations.station_geometry); a birth leaves them as they are, a compaction or a
+        restored state does not."""
+        self.ordered = (self.cap, self.cap)
 
     @property
     def hi(self) -> int:
@@ -69,6 +76,7 @@ class SliceStore:
             self.birth[:, new_lo:] = self.birth[:, lo:hi]
             self.state[:, new_lo:] = self.state[:, lo:hi]
             self.lo = new_lo
+            self.forget_order()
 
     def close_at(self, j: int) -> None:
         """Slice lo + j has closed: it becomes the marker, older slices leave the cavity."""
@@ -98,5 +106,6 @@ class SliceStore:
             )
         # Restore at the same columns so compaction happens at the same step as before.
         self.lo, self.n_open, self.has_marker = lo, n_open, bool(has_marker)
+        self.forget_order()
         self.birth[:, lo:lo + n] = birth
         self.state[:, lo:lo + n] = live

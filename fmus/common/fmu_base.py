@@ -414,7 +414,7 @@ class SupercavSlave(Fmi2Slave):
             bounds = list(zip(lo.tolist(), hi.tolist(), strict=True))
 
             def check_few() -> bool:
-                for x, (a, b) in zip(self.real[part].tolist(), bounds, strict=True):
+                for x, (a, b) in zip(self.real[part].tolist(), bounds):  # noqa: B905
                     if not a <= x <= b:
                         return False
                 return True

@@ -2,9 +2,19 @@
 
 The Q-network is read from the FMU's resources (`dqn_policy.npz`, written by
 cosim/rl/train_dqn.py) when initialisation ends; a missing or corrupt file is reported by
-the base as an initialisation failure naming the file. A decision is taken at the end of
-initialisation and then every `decision_interval` on the inputs held at the start of the
+the base as an initialisation failure naming the file. The first decision is taken at the
+first doStep and then every `decision_interval`, on the inputs held at the start of the
 step; the chosen mass flow is held in between, as in the training environment.
+
+Before the first decision the outputs are those of "no decision yet": mass flow 0 kg/s,
+action -1, q_max 0. They do not depend on the inputs, as the outputs of every other
+controller FMU do not (the PI starts at its `flow_initial`): a sampled controller has no
+direct feedthrough, at t0 neither. A decision taken in initialisation mode on the inputs
+would close an algebraic loop at t0 with the Cavity (whose initial cavity is steady for the
+initial flow) through the policy's argmax, which has no fixed point reachable from the
+natural cavity (1.61 m -> 0.089 kg/s -> 4.6 m -> 0 kg/s -> 1.61 m at 70 m/s): the initial
+state would then depend on how many initial-value iterations a master happens to make
+(docs/compliance.md, "The closed loop in libcosim").
 """
 
 from __future__ import annotations
@@ -33,7 +43,8 @@ class VentilationDQN(SupercavSlave):
         Var("decision_interval", "parameter", "s",
             "time between decisions; 0 = the interval the policy was trained with", 0.0,
             min=0.0, max=10.0),
-        Var("dqn.action", "output", "1", "index of the ventilation level held (0-based)", 0),
+        Var("dqn.action", "output", "1",
+            "index of the ventilation level held (0-based; -1 before the first decision)", 0),
         Var("dqn.q_max", "output", "1", "Q-value of the chosen level at the last decision"),
         Var("dqn.decision_interval", "output", "s", "decision interval in use"),
     )
@@ -66,7 +77,7 @@ class VentilationDQN(SupercavSlave):
         self.other[self.vr["dqn.action"]] = int(policy.action)
 
     def initialize_outputs(self) -> None:
-        self.model.decide(**self._inputs())
+        # no decision yet (see the module doc): the first one is taken at the first doStep
         self._publish()
 
     def step(self, time: float, dt: float) -> None:

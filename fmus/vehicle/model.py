@@ -73,6 +73,8 @@ class VehicleModel:
         self._prepared = False
         self._out: dict[str, Any] | None = None
         self._sections: tuple[np.ndarray, int] | None = None
+        self._wet_mask = np.zeros(k, dtype=bool)
+        self._wet = np.zeros(0, dtype=np.intp)
         self._f: Callable[..., tuple[float, ...]] | None = None
         self._form: pl.ParyshevForm | pl.LogvinovichForm | None = None
         self._paryshev = pl.ParyshevForm(x)
@@ -247,14 +249,16 @@ class VehicleModel:
         self._nc_array = np.array(self._nc)
         self._kc = forces.cavitator_drag_coefficient(p.cx0, sigma) * 0.5 * p.rho * self._sn
         self._thrust = thrust
-        self._vx0 = float(self._y[3])
+        self._vx0 = self._y.item(3)
         t = self._table
-        np.hypot(t[pl.T_OY], t[pl.T_OZ], out=t[pl.T_L])
-        np.subtract(t[pl.T_R], t[pl.T_RB], out=t[pl.T_EPS])
-        np.subtract(t[pl.T_L], t[pl.T_EPS], out=t[pl.T_H])
-        if t[pl.T_EPS].min() <= 0.0:
+        np.hypot(t[pl.T_OY], t[pl.T_OZ], t[pl.T_L])
+        np.subtract(t[pl.T_R], t[pl.T_RB], t[pl.T_EPS])
+        np.subtract(t[pl.T_L], t[pl.T_EPS], t[pl.T_H])
+        if np.minimum.reduce(t[pl.T_EPS]) <= 0.0:
             self._check_validity()
-        wet = np.flatnonzero(t[pl.T_H] > 0.0)
+        self._wet_mask = t[pl.T_H] > 0.0
+        wet = self._wet_mask.nonzero()[0]
+        self._wet = wet
         form: pl.ParyshevForm | pl.LogvinovichForm | None = None
         if wet.size:
             if self._water_plane:
@@ -509,11 +513,9 @@ class VehicleModel:
         if not self._prepared:  # the immersion depends on the inputs alone, never on vx
             self._prepare()
         if self._sections is None:
-            h = self._table[pl.T_H]
-            wet = h > 0.0
-            immersion = np.where(wet, h, 0.0)
+            immersion = np.where(self._wet_mask, self._table[pl.T_H], 0.0)
             immersion.flags.writeable = False
-            self._sections = (immersion, int(np.count_nonzero(wet)))
+            self._sections = (immersion, int(self._wet.size))
         return self._sections
 
     def _outputs(self) -> dict[str, Any]:

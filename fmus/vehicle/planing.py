@@ -161,6 +161,9 @@ for (_ax, _a, _b), _row in {
 _A_OF_FEATS = _A_OF_FEATS.reshape(32, 10)
 
 
+_multiply, _matmul = np.multiply, np.matmul  # bound once: ParyshevForm.force runs 4x a step
+
+
 class ParyshevForm:
     """The Paryshev force of the wetted sections as a quadratic form, for one advance().
 
@@ -204,6 +207,7 @@ class ParyshevForm:
         self._zz_flat = self._zz.reshape(36)
         self._gen = np.empty(4)
         self._z = np.ones(6)
+        self._z_column = self._z[:, None]
         self.q = np.zeros((4, 36))
         self.k_vx = self.k_vx2 = self.ax = [0.0] * 4
         self.conv = ((0.0, 0.0),) * 4
@@ -294,8 +298,8 @@ class ParyshevForm:
         z[3] = vz
         z[4] = wy
         z[5] = wz
-        np.multiply(z[:, None], z, out=self._zz)
-        np.matmul(self.q, self._zz_flat, out=self._gen)
+        _multiply(self._z_column, z, self._zz)
+        _matmul(self.q, self._zz_flat, self._gen)
         fy, fz, my, mz = self._gen.tolist()
         (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self.conv
         k1, k2, ka = self.k_vx, self.k_vx2, self.ax

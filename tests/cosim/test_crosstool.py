@@ -5,12 +5,23 @@ Tolerances, and why:
 - libcosim against the FMPy loop: rtol = atol = 1e-12. Same FMUs, same algorithm order;
   the only difference is time, which libcosim keeps in integer nanoseconds and converts
   to seconds (k * 10_000_000 / 1e9 against k * 0.01): a few ulp in t, measured 5e-15.
+- the closed loop (depth-dqn-adrc) in libcosim against the master in Jacobi mode:
+  rtol = 1e-9, atol = 1e-12. Measured over 0.5 s: 1.3e-13 relative at most (rudder), the
+  ventilation bit for bit. The whole difference is libcosim's nanosecond time: it passes
+  doStep the step t_k+1 - t_k of two rounded times (0.0009999999999999992 for 1 ms at
+  some k), and the controllers and the 6-DOF integrate over it; with libcosim's t and dt
+  the master gives identical bits. 1e-9 leaves room for that to grow over the run, and
+  stays far below any real difference (a flipped ventilation level is >= 1e-3 kg/s).
 - ecos against the FMPy loop: atol = 1e-6. ecos writes its CSV with "%f" (6 decimals),
   so the rounding alone is up to 5e-7.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import textwrap
 import zipfile
 from pathlib import Path
 
@@ -34,6 +45,7 @@ from cosim.crosstool import (
 from cosim.validate import perturbed, ports_of
 
 LIBCOSIM_TOL = 1e-12
+CLOSED_LOOP_RTOL, CLOSED_LOOP_ATOL = 1e-9, 1e-12
 ECOS_ATOL = 1e-6
 CHAIN_OUTPUTS = ["source.y", "gain.y", "integrator.x"]
 STOP, STEP = 1.0, 0.01
@@ -142,6 +154,78 @@ def test_master_jacobi_matches_libcosim(fmu_dir: Path, tmp_path: Path) -> None:
     for name in CHAIN_OUTPUTS:
         np.testing.assert_allclose(got[name], result[name], rtol=LIBCOSIM_TOL,
                                    atol=LIBCOSIM_TOL, err_msg=name)
+
+
+# The closed loop's FMU outputs compared: depth, pitch, rudder, cavity length, ventilation.
+# Outputs rather than the inputs they drive: the master records an input as its source's
+# value at that time, libcosim as the value the FMU stepped with (one step earlier).
+CLOSED_LOOP = ["vehicle.depth", "vehicle.attitude.theta", "pitch.delta_h",
+               "cavity.cavity.length", "ventilation.ventilation.mass_flow",
+               "ventilation.dqn.action"]
+CLOSED_LOOP_STOP = 0.4
+
+_LIBCOSIM_CHILD = textwrap.dedent("""
+    import os, sys
+    from pathlib import Path
+    import numpy as np
+    from cosim.crosstool import run_ssp_libcosim
+    ssp, stop, step, out = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+    got = run_ssp_libcosim(Path(ssp), stop, step, sys.argv[5:])
+    with open(out + ".part", "wb") as f:
+        np.savez(f, **got)
+    os.replace(out + ".part", out)
+    sys.stdout.flush()
+    os._exit(0)  # no interpreter finalisation: see docs/compliance.md (exit-time abort)
+""")
+
+
+def _libcosim_in_child(ssp: Path, stop: float, step: float, variables: list[str],
+                       out: Path) -> dict[str, np.ndarray]:
+    """run_ssp_libcosim in a child process; the result counts once its file is complete
+    (written under another name, then renamed), whatever happens at the child's exit."""
+    proc = subprocess.run([sys.executable, "-c", _LIBCOSIM_CHILD, str(ssp), repr(stop),
+                           repr(step), str(out), *variables], capture_output=True,
+                          text=True, timeout=300, cwd=Path(__file__).resolve().parents[2],
+                          env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                              [str(Path(__file__).resolve().parents[2]),
+                               os.environ.get("PYTHONPATH", "")])})
+    if not out.exists():
+        pytest.fail(f"libcosim child failed (rc {proc.returncode}): {proc.stderr[-2000:]}")
+    with np.load(out) as data:
+        return {name: data[name] for name in data.files}
+
+
+def test_closed_loop_ssp_in_libcosim_matches_the_master(fmu_dir: Path,
+                                                        tmp_path: Path) -> None:
+    """depth-dqn-adrc (Vehicle, Cavity, DepthLoop, PitchADRC, VentilationDQN) exported as
+    SSP and run in libcosim, against the master in Jacobi mode (libcosim's algorithm).
+    SSP 1.0 has no step multiple, so the ventilation steps every 1 ms here; it still
+    decides every 50 ms (its own interval)."""
+    load_system = pytest.importorskip("cosim.system").load_system
+    simulate = pytest.importorskip("cosim.master").simulate
+    export_ssp = pytest.importorskip("cosim.ssp").export_ssp
+    system = load_system("depth-dqn-adrc", stop_time=CLOSED_LOOP_STOP, algorithm="jacobi",
+                         fmu_dir=fmu_dir)
+    system.components["ventilation"].step_multiple = 1
+    system.record = list(dict.fromkeys([*system.record, *CLOSED_LOOP]))
+    path = tmp_path / "closed_loop.ssp"
+    export_ssp(system, path)
+    got = _libcosim_in_child(path, CLOSED_LOOP_STOP, system.step, CLOSED_LOOP,
+                             tmp_path / "libcosim.npz")
+    result = simulate(system, progress=False)
+    assert result.ok, result.message
+    np.testing.assert_allclose(got["time"], result.time, rtol=0, atol=1e-12)
+    for name in CLOSED_LOOP:
+        np.testing.assert_allclose(got[name], result[name], rtol=CLOSED_LOOP_RTOL,
+                                   atol=CLOSED_LOOP_ATOL, err_msg=name)
+    # the comparison is not void: the loop moved and the ventilation switched levels,
+    # starting from the natural cavity with no decision taken yet at t0
+    flow = result["ventilation.ventilation.mass_flow"]
+    assert flow[0] == 0.0 and result["ventilation.dqn.action"][0] == -1
+    assert len(np.unique(flow)) >= 3
+    assert result["vehicle.depth"][-1] > 0.1
+    assert np.abs(result["pitch.delta_h"]).max() > 1e-3
+    assert np.ptp(result["cavity.cavity.length"]) > 0.1
 
 
 @needs_ecos

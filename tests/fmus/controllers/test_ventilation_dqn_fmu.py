@@ -44,11 +44,9 @@ def test_fmu_acts_as_the_policy(fmu):
     try:
         initialize(slave, values=STEPS[0])
         assert slave.get("dqn.decision_interval") == policy.decision_interval
-        expected_flow = policy.decide(depth=2.0, speed=70.0, cavity_length=1.8,
-                                      cavity_length_ref=1.8)
-        assert slave.get("ventilation.mass_flow") == expected_flow
-        assert slave.get("dqn.action") == policy.action
-        policy.reset()
+        # no decision before the first doStep (no feedthrough at t0): see the next test
+        assert slave.get("ventilation.mass_flow") == 0.0
+        assert slave.get("dqn.action") == -1
         got = _run(slave, STEPS, 0.01)
         expected = []
         for inputs in STEPS:
@@ -64,6 +62,34 @@ def test_fmu_acts_as_the_policy(fmu):
         assert slave.get("dqn.q_max") == pytest.approx(policy.q_max)
     finally:
         slave.free()
+
+
+def test_initial_outputs_do_not_depend_on_the_inputs(fmu):
+    """Regression: the initial decision used to be taken on the inputs in initialization
+    mode, which closed an algebraic loop with the Cavity at t0 (1.61 m -> 0.089 kg/s ->
+    4.6 m -> 0 kg/s -> 1.61 m) that no master's initial-value iteration solves, so that
+    our master (8 sweeps) and libcosim (5 rounds) started the closed loop from different
+    cavities. Now the outputs before the first doStep are those of "no decision yet",
+    whatever the inputs, and the first decision is taken at the first doStep on the
+    inputs at t0."""
+    policy = DqnPolicy.load(PACKAGE_DIR / POLICY)
+    for length in (1.607, 1.917, 4.6):
+        slave = open_slave(fmu)
+        try:
+            slave.fmu.setupExperiment(startTime=0.0)
+            slave.fmu.enterInitializationMode()
+            slave.set({"depth": 0.0, "speed": 70.0, "cavity.length": length})
+            in_init = (slave.get("ventilation.mass_flow"), slave.get("dqn.action"))
+            slave.fmu.exitInitializationMode()
+            assert in_init == (0.0, -1)
+            assert (slave.get("ventilation.mass_flow"), slave.get("dqn.action")) == (0.0, -1)
+            assert slave.get("dqn.q_max") == 0.0
+            slave.fmu.doStep(0.0, 1e-3)
+            index, flow = policy.act(0.0, 70.0, length)
+            assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == (index,
+                                                                                     flow)
+        finally:
+            slave.free()
 
 
 def test_fmu_state_restores_the_held_decision(fmu):

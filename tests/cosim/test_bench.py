@@ -1,0 +1,105 @@
+"""`supercav bench`: the table's machinery, and the honesty of its in-process baseline.
+
+No timed assertions: the figures depend on the machine. What is checked is that the quick
+run prints every row of the table, that a missing benchmarks folder is a clear error, and
+that the in-process loop (baseline (b)) computes the same numbers as the FMU run, bit for
+bit, so that (a)/(b) compares the same work.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import bench, cli
+from cosim.master import simulate
+from cosim.system import read_toml, resolve_source
+
+BENCHMARKS = Path(bench.__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.fixture
+def inprocess_loop(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    import inprocess_loop
+
+    return inprocess_loop
+
+
+def test_quick_bench_prints_every_row(fmu_dir: Path, monkeypatch: pytest.MonkeyPatch,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("SUPERCAV_FMU_DIR", str(fmu_dir))
+    status = cli.main(["bench", "--quick"])
+    out = capsys.readouterr().out
+    assert status == 0, out
+    assert out.startswith("machine: ")
+    rows = [line for line in out.splitlines() if line[:2] in ("a ", "b ", "c ", "d ", "e ")]
+    ids = {line[0] for line in rows}
+    assert ids == set("abcde"), out
+    text = "\n".join(rows)
+    for needle in ("depth-dqn-adrc", "real-time factor", "price of FMI", "Cavity do_step",
+                   "Vehicle do_step", "bare FMPy", "peak resident memory",
+                   "max |h = 0.001 s run - h = 0.0001 s run| of vehicle.depth"):
+        assert needle in text, needle
+
+
+def test_unknown_benchmark_is_named(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["bench", "nonsense"]) == 1
+    err = capsys.readouterr().err
+    assert "unknown benchmark(s) nonsense" in err and "loop" in err
+
+
+def test_missing_benchmarks_folder_is_a_clear_error(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    fake = tmp_path / "site-packages" / "cosim" / "bench.py"
+    monkeypatch.setattr(bench, "__file__", str(fake))
+    with pytest.raises(FileNotFoundError, match="editable install"):
+        bench.benchmarks_dir()
+    assert cli.main(["bench"]) == 1
+    assert "no benchmarks folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("scenario", "step", "stop"), [
+    ("depth-dqn-adrc", 1e-3, 0.3),
+    ("depth-dqn-adrc", 1e-4, 0.05),
+    ("depth-adrc-constant-cavity", 1e-3, 0.2),
+])
+def test_inprocess_loop_is_the_fmu_run_bit_for_bit(fmu_dir: Path, inprocess_loop,
+                                                   scenario: str, step: float,
+                                                   stop: float) -> None:
+    from cosim.system import load_system
+
+    raw = read_toml(resolve_source(scenario))
+    default = raw["experiment"]["step"]
+    multiples = {k: v * round(default / step)
+                 for k, v in raw["experiment"].get("step_multiples", {}).items()}
+    raw["experiment"]["step_multiples"] = multiples
+    raw["record"]["variables"] = list(inprocess_loop.RECORDED)
+    system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=step)
+    fmi = simulate(system, progress=False)
+    assert fmi.ok, fmi.status_line()
+
+    loop = inprocess_loop.InProcessSystem(scenario, step, stop, multiples=multiples)
+    loop.initialize()
+    loop.run()
+    own = loop.result()
+    assert loop.rows == len(fmi.time)
+    for name in inprocess_loop.RECORDED:
+        assert np.array_equal(own[name], fmi[name]), name
+
+
+def test_benchmark_scripts_import_from_anywhere(monkeypatch: pytest.MonkeyPatch,
+                                                tmp_path: Path) -> None:
+    # the scripts put the repository on sys.path themselves (run as `python benchmarks/...`)
+    monkeypatch.chdir(tmp_path)
+    for script in ("bench_loop.py", "bench_overhead.py", "inprocess_loop.py"):
+        assert (BENCHMARKS / script).is_file()
+    import subprocess
+
+    proc = subprocess.run([sys.executable, str(BENCHMARKS / "bench_loop.py"), "--help"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.startswith("usage: ")
