@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -99,18 +100,22 @@ def child_fmi(scenario: str, fmu_dir: Path, step: float | None, stop: float,
 
 
 def child_inprocess(scenario: str, step: float | None, stop: float) -> dict[str, Any]:
-    from inprocess_loop import InProcessSystem
+    import cosim.master  # noqa: F401  (imported before the FMI run's clock starts too)
 
     _, h, multiples = _raw(scenario, step)
-    system = InProcessSystem(scenario, h, stop, multiples=multiples)
+    # the master's wall time includes instantiating the FMUs, which import the models (and
+    # scipy, for the Cavity's steady state), and initialising them: this one includes the
+    # same imports and initialisation
     t0, cpu = time.perf_counter(), time.process_time()
+    from inprocess_loop import InProcessSystem
+
+    system = InProcessSystem(scenario, h, stop, multiples=multiples)
     system.initialize()
-    t_init = time.perf_counter() - t0
+    t_start = time.perf_counter() - t0
     wall = system.run()
     cpu = time.process_time() - cpu
-    # the master's wall time includes instantiation and initialisation: so does this one
-    return {"wall": wall + t_init, "cpu": cpu, "loop": wall, "sim": stop, "step": h,
-            "rss_mb": _peak_rss_mb()}
+    return {"wall": wall + t_start, "cpu": cpu, "loop": wall, "start": t_start, "sim": stop,
+            "step": h, "rss_mb": _peak_rss_mb()}
 
 
 def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> dict[str, Any]:
@@ -140,7 +145,7 @@ def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> d
         if failure is not None:
             raise RuntimeError(f"initialisation failed: {failure}")
         rows = [p.row() for p in plans]
-        acc = {p.name: [0.0, 0.0, 0.0, 0] for p in plans}  # set, step, get, calls
+        acc = {p.name: [0.0, 0.0, 0.0, 0, 0.0] for p in plans}  # set, step, get, calls, rec
         names = [p.name for p in plans]
         clock, take = time.perf_counter, buf.take
         for k in range(n):
@@ -182,12 +187,15 @@ def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> d
                     if getattr(p, "record_out", None) is not None:  # older masters: none
                         c0 = clock()
                         p.record_out(k)
-                        acc[p.name][2] += clock() - c0
+                        acc[p.name][4] += clock() - c0
     finally:
         for slave in slaves.values():
             slave.free()
+    # the reads of outputs that are only recorded (at the samples) are left out of the
+    # per-call figures: "record" is their total per macro step
     return {name: {"set": a[0] / a[3] * 1e6, "step": a[1] / a[3] * 1e6,
-                   "get": a[2] / a[3] * 1e6, "calls": a[3]} for name, a in acc.items()}
+                   "get": a[2] / a[3] * 1e6, "calls": a[3], "record": a[4] / n * 1e6}
+            for name, a in acc.items()}
 
 
 def child_inprocess_timed(scenario: str, step: float, stop: float) -> dict[str, Any]:
@@ -248,7 +256,21 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str
                             "--stop", repr(timed_stop)])
         d_inp = _run_child([*common, "--mode", "inprocess-timed", "--step", repr(FINE_STEP),
                             "--stop", repr(timed_stop)])
+    rows = build_rows(scenario, default_step, a_fine, b_fine, a_def if runs_default else None,
+                      b_def if runs_default else None, diff if runs_default else None, d_fmi,
+                      d_inp)
+    from cosim.bench import machine
 
+    return {"benchmark": "loop", "scenario": scenario, "rows": rows, "notes": notes,
+            "machine": machine(), "quick": quick}
+
+
+def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
+               b_fine: dict[str, Any], a_def: dict[str, Any] | None,
+               b_def: dict[str, Any] | None, diff: dict[str, tuple[float, str]] | None,
+               d_fmi: dict[str, Any], d_inp: dict[str, Any]) -> list[dict[str, Any]]:
+    """The table's rows from what the children measured."""
+    runs_default = a_def is not None
     rows = []
     rtf = a_fine["sim"] / a_fine["wall"]
     rows.append(_row("a", f"{scenario}, {a_fine['sim']:g} s at h = {FINE_STEP:g} s over FMI: "
@@ -298,10 +320,7 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str
     rows.append(_row("e", f"peak resident memory of (a), h = {FINE_STEP:g} s",
                      a_fine["rss_mb"], "MB", "in-process (b)", b_fine["rss_mb"],
                      a_fine["rss_mb"] / b_fine["rss_mb"], "< 500 MB", a_fine["rss_mb"] < 500))
-    from cosim.bench import machine
-
-    return {"benchmark": "loop", "scenario": scenario, "rows": rows, "notes": notes,
-            "machine": machine(), "quick": quick}
+    return rows
 
 
 def _differences(fine: Any, default: Any) -> dict[str, tuple[float, str]]:
@@ -344,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             raise SystemExit(f"unknown mode {args.mode}")
         Path(args.child).write_text(json.dumps(out))
-        return 0
+        _exit_now()
     report = measure(fmu_dir, args.quick, args.scenario)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
@@ -356,6 +375,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"note: {note}")
         print(format_table([report]))
     return 0
+
+
+def _exit_now() -> None:
+    """Leave without the interpreter's shutdown: a process that has loaded pythonfmu FMUs
+    can abort in it ("corrupted double-linked list", a known pythonfmu/uarray teardown
+    problem) after everything is done, which would fail a finished measurement."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -179,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
         from cosim.bench import format_table
 
         print(format_table([report]))
+    from bench_loop import _exit_now
+
+    _exit_now()  # the shutdown after pythonfmu FMUs may abort: not this benchmark's business
     return 0
 
 

@@ -368,20 +368,10 @@ class InProcessSystem:
     def initialize(self) -> None:
         """The master's initialisation: build from the start values, then sweeps."""
         bus = self.bus
-        # every FMU is built from its own start values first (as set in the constructors)
+        # every FMU is built from its own start values first: the Cavity's and the Vehicle's
+        # are in their constructors, and no controller's initial outputs depend on its inputs
         for comp in self.components:
-            if isinstance(comp, (CavityStep, VehicleStep)):
-                comp.build()  # from the inputs' start values (set in their __init__)
-        starts = _starts(_ventilation_variables())
-        for comp in self.components:
-            if isinstance(comp, (ControllerStep, DqnStep)):
-                saved = (bus.depth, bus.speed, bus.length, bus.length_ref)
-                if comp.name == "ventilation":
-                    bus.depth, bus.speed = float(starts["depth"]), float(starts["speed"])
-                    bus.length = float(starts["cavity.length"])
-                    bus.length_ref = float(starts["cavity.length_ref"])
-                comp.build()
-                bus.depth, bus.speed, bus.length, bus.length_ref = saved
+            comp.build()
         self._set_signals(self.start)
         previous = bus.snapshot()
         for _ in range(INIT_SWEEPS):
@@ -445,12 +435,6 @@ class InProcessSystem:
         """Steps taken per component."""
         return {c.name: -(-self.n // every) for c, every in zip(self.components, self.every,
                                                                  strict=True)}
-
-
-def _ventilation_variables() -> tuple:
-    from fmus.controllers.roles import VENTILATION_INPUTS
-
-    return VENTILATION_INPUTS
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -221,7 +221,7 @@ class SupercavSlave(Fmi2Slave):
     _get_index: slice | np.ndarray | None = None
     _set_key: list[int] | None = None
     _set_index: slice | np.ndarray | None = None
-    _input_check: Any = None
+    _input_check: tuple | None = None
 
     def get_real(self, vrs: list[int]) -> list[float]:
         if self._init_dirty:
@@ -380,11 +380,24 @@ class SupercavSlave(Fmi2Slave):
         self.log(f"{self.modelName}: {message}", Fmi2Status.error)
 
     def _check_inputs(self) -> None:
-        check = self._input_check
-        if check is None:
-            check = self._input_check = self._make_input_check()
-        if check():
-            return
+        plan = self._input_check
+        if plan is None:
+            plan = self._input_check = self._input_check_plan()
+        part, bounds, lo, hi, above, below = plan
+        real = self.real
+        if bounds is not None:  # a few inputs: compared as floats
+            for x, (a, b) in zip(real[part].tolist(), bounds):  # noqa: B905
+                if not a <= x <= b:
+                    break
+            else:
+                return
+        else:
+            x = real[part]
+            np.greater_equal(x, lo, above)
+            np.less_equal(x, hi, below)
+            np.logical_and(above, below, above)
+            if np.logical_and.reduce(above):
+                return
         # something is out of range: find the first offender for the message
         x = self.real[self._input_index]
         bad = ~np.isfinite(x) | (x < self._input_lo) | (x > self._input_hi)
@@ -398,39 +411,20 @@ class SupercavSlave(Fmi2Slave):
                 f"[{self._input_lo[k]:g}, {self._input_hi[k]:g}]"
                 + (f" ({row.description})" if row.description else ""))
 
-    def _make_input_check(self) -> Any:
-        """A function telling whether every Real input is finite and within its range, with
-        the bounds made finite (lo <= x <= hi then fails for nan and +-inf too); a few
-        inputs are compared as floats, many with three ufuncs on preallocated buffers."""
+    def _input_check_plan(self) -> tuple:
+        """What _check_inputs needs, made once: the index of the Real inputs (a slice when
+        consecutive) and their bounds made finite, so that lo <= x <= hi fails for nan and
+        +-inf too, exactly when the full check finds a problem; up to 16 inputs as floats,
+        more with three ufuncs into preallocated buffers."""
         index = self._input_index
         n = int(index.size)
-        if n == 0:
-            return lambda: True
         big = float(np.finfo(float).max)
         lo = np.maximum(self._input_lo, -big)
         hi = np.minimum(self._input_hi, big)
-        part = _real_index(index.tolist())
+        part = _real_index(index.tolist()) if n else slice(0, 0)
         if n <= 16:
-            bounds = list(zip(lo.tolist(), hi.tolist(), strict=True))
-
-            def check_few() -> bool:
-                for x, (a, b) in zip(self.real[part].tolist(), bounds):  # noqa: B905
-                    if not a <= x <= b:
-                        return False
-                return True
-            return check_few
-        above, below = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
-        gather = np.empty(n)
-        contiguous = isinstance(part, slice)
-        ge, le, both, every = np.greater_equal, np.less_equal, np.logical_and, np.logical_and.reduce
-
-        def check_many() -> bool:
-            x = self.real[part] if contiguous else self.real.take(index, None, gather)
-            ge(x, lo, above)
-            le(x, hi, below)
-            both(above, below, above)
-            return bool(every(above))
-        return check_many
+            return part, list(zip(lo.tolist(), hi.tolist(), strict=True)), None, None, None, None
+        return part, None, lo, hi, np.empty(n, dtype=bool), np.empty(n, dtype=bool)
 
     def _check_parameters(self) -> None:
         for name, vr in self.vr.items():
