@@ -148,15 +148,21 @@ def machine() -> dict[str, Any]:
             versions[module] = __import__(module).__version__
         except (ImportError, AttributeError):
             versions[module] = "?"
+    from fmus.cavity import compiled
+    from fmus.common import native
+
+    kernels = ("compiled" if compiled.library() is not None
+               else f"numpy ({native.reason(compiled.NAME)})")
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            **versions, "os": platform.platform(),
+            **versions, "os": platform.platform(), "cavity_kernels": kernels,
             "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")}
 
 
 def format_machine(m: dict[str, Any]) -> str:
     return (f"machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy "
             f"{m['numpy']}, FMPy {m['fmpy']}, pythonfmu {m['pythonfmu']}; {m['os']}; "
-            f"load average {m['load']:.2f}")
+            f"load average {m['load']:.2f}; cavity kernels "
+            f"{m.get('cavity_kernels', '?')}")
 
 
 def format_table(reports: list[dict[str, Any]]) -> str:

@@ -23,6 +23,7 @@ from importlib import metadata
 from pathlib import Path
 
 import fmus
+from fmus.common import native
 from fmus.common.fmu_base import BUILD_STAMP_FILE
 
 from .catalog import CATALOG, FmuSpec
@@ -74,7 +75,7 @@ class BuildResult:
 def _package_files() -> list[Path]:
     return sorted(p for p in PACKAGE_DIR.rglob("*")
                   if p.is_file() and "__pycache__" not in p.parts
-                  and p.suffix in (".py", ".npz", ".json"))
+                  and p.suffix in (".py", ".npz", ".json", ".c"))
 
 
 def _version() -> str:
@@ -87,7 +88,7 @@ def _version() -> str:
 def source_hash(item: FmuSpec) -> str:
     """Hash of everything that goes into the FMU: package sources, resources, tools."""
     digest = hashlib.sha256()
-    digest.update(json.dumps([item.name, item.module, item.resources,
+    digest.update(json.dumps([item.name, item.module, item.resources, item.kernels, native.CFLAGS,
                               metadata.version("pythonfmu"), _version()]).encode())
     for path in _package_files():
         digest.update(str(path.relative_to(PACKAGE_DIR)).encode())
@@ -113,13 +114,27 @@ def _stage(item: FmuSpec, stage: Path, digest: str) -> Path:
         shutil.copy2(path, target)
     for res in item.resources:
         shutil.copy2(PACKAGE_DIR / res, bundle / Path(res).name)
-    stamp = {"name": item.name, "source_hash": digest, "version": _version()}
+    kernels = _bundle_kernels(item, bundle / BUNDLE_NAME)
+    stamp = {"name": item.name, "source_hash": digest, "version": _version(),
+             "kernels": kernels}
     (bundle / STAMP_FILE).write_text(json.dumps(stamp, indent=1))
     script = stage / f"supercav_{item.name.lower()}_{digest}.py"
     script.write_text(ENTRY_TEMPLATE.format(
         name=item.name, private=f"_supercav_{item.name}_{digest}", bundle=BUNDLE_NAME,
         module=item.module, cls=item.class_name))
     return script
+
+
+def _bundle_kernels(item: FmuSpec, bundle: Path) -> list[str]:
+    """Compile the compiled kernels the FMU's model uses into its bundle (the FMU then
+    needs no compiler where it runs). Without a compiler the FMU runs the numpy code, which
+    gives the same numbers, slower."""
+    built = []
+    for name, rel in item.kernels:
+        lib = native.bundle_library(name, bundle / rel)
+        if lib is not None:
+            built.append(str(lib.relative_to(bundle)))
+    return built
 
 
 def build_fmu(item: FmuSpec, out_dir: Path, force: bool = False) -> BuildResult:

@@ -15,6 +15,8 @@ class FmuSpec:
     summary: str
     resources: tuple[str, ...] = field(default=())
     testing: bool = False
+    kernels: tuple[tuple[str, str], ...] = field(default=())
+    """compiled kernels built into the bundle: (name, C source folder inside `fmus`)"""
 
     @property
     def class_name(self) -> str:
@@ -22,7 +24,8 @@ class FmuSpec:
 
 
 CATALOG: tuple[FmuSpec, ...] = (
-    FmuSpec("Cavity", "cavity.cavity_fmu", "cavity", "unsteady ventilated cavity"),
+    FmuSpec("Cavity", "cavity.cavity_fmu", "cavity", "unsteady ventilated cavity",
+            kernels=(("cavity", "cavity/csrc"),)),
     FmuSpec("Vehicle", "vehicle.vehicle_fmu", "vehicle", "6-DOF vehicle with planing"),
     FmuSpec("PitchADRC", "controllers.pitch_adrc_fmu", "pitch", "ADRC pitch controller"),
     FmuSpec("PitchPID", "controllers.pitch_pid_fmu", "pitch", "PID pitch controller"),

@@ -18,9 +18,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..common import constants as c
+from ..common import native
 from ..common.errors import ModelValidityError
 from ..common.fmu_base import Fmi2Status, SupercavSlave
 from ..common.variables import Var, vector
+from . import compiled
 from .inputs import CavityInputs
 from .model import CavityModel
 from .params import CavityParams
@@ -138,6 +140,9 @@ class Cavity(SupercavSlave):
             leakage_area=self.value("leakage_area"), twin_vortex=self.value("twin_vortex"),
             closure=self.value("closure"), initial_state=self.value("initial_state"))
         model = CavityModel(params)
+        if model.kernels == "numpy":
+            self.log("Cavity: running the numpy code, the same numbers slower (compiled "
+                     f"kernels: {native.reason(compiled.NAME)})")
         # The inputs object holds live views of the input storage: no copying per step.
         self._inputs = CavityInputs(
             cavitator_position=self.view("cavitator.position.{}"),

@@ -14,12 +14,13 @@ One internal step of length dt follows the paper's Steps 2-5:
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
 
 from ..common.errors import ModelInputError, ModelValidityError
-from . import steady
+from . import compiled, steady
 from . import store as st
 from .gas import GasLaw
 from .inputs import CavityInputs, unpack, unpack_pose
@@ -38,6 +39,21 @@ _SCALARS = ("mass", "injected", "leaked", "vented", "path", "x", "y", "z", "spee
             "s_max", "length", "path_closure", "x_closure", "dt")
 _INTS = ("step", "regime", "initialized")
 
+# The scalar arrays of csrc/slices.c's cavity_run, in the order of its enums.
+_RUN_DOUBLES = (
+    "x0", "y0", "z0", "vx", "vy", "vz", "fy_r", "fz_r", "p_override", "speed", "q", "rate_fac",
+    "two_v_over_dt", "u_birth_y", "u_birth_z", "inj",
+    "dt", "pkd_fac", "sn", "s_close", "rho_grav", "p_surf", "p_v", "cx0", "half_g",
+    "g_rho", "g_rt", "g_min_sigma_c", "g_dn", "g_g", "g_gamma",
+    "path", "mass", "injected", "leaked", "vented", "p_c", "m_out", "volume", "s_max",
+    "path_closure", "x_closure",
+    "p_inf", "p_g", "sigma_v", "sigma_c", "q_out")
+_RUN_LONGS = ("k_next", "n_steps", "step", "lo", "n_open", "has_marker", "frozen", "override",
+              "every", "max_slices", "s_ref_is_cavity", "twin_vortex", "regime", "gas_done")
+_RUN_INPUTS = slice(0, 16)  # x0 .. inj
+_RUN_STATE = slice(31, 42)  # path .. x_closure
+_RUN_DONE, _RUN_NEED_ROOM, _RUN_BAD_VOLUME, _RUN_BAD_PRESSURE = range(4)
+
 
 class CavityModel:
     """Unsteady cavity around a moving cavitator; plain numpy, no FMI.
@@ -49,7 +65,10 @@ class CavityModel:
     stations from `station_geometry`.
     """
 
-    def __init__(self, params: CavityParams | None = None) -> None:
+    def __init__(self, params: CavityParams | None = None, kernels: str = "auto") -> None:
+        """kernels: "auto" runs the compiled kernels of csrc/ when they can be had (the same
+        numbers as the numpy code, bit for bit; fmus/common/native.py), "numpy" never,
+        "compiled" requires them."""
         self.params = params or CavityParams()
         self._store = st.SliceStore(self.params.max_slices)
         self._gas = GasLaw(self.params)
@@ -66,6 +85,41 @@ class CavityModel:
         self._step = 0
         self._regime = NATURAL
         self._initialized = False
+        self._lib = compiled.library(kernels)
+        self._kernel = self._bind_kernel() if self._lib is not None else None
+
+    @property
+    def kernels(self) -> str:
+        """"compiled" or "numpy": which code steps this model."""
+        return "compiled" if self._lib is not None else "numpy"
+
+    def _bind_kernel(self) -> tuple:
+        lib = self._lib
+        fn = lib.cavity_run
+        if fn.argtypes is None:  # once per library: pointers must not pass as C ints
+            fn.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
+                           ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
+            fn.restype = ctypes.c_int
+            lib.cavity_run_layout.argtypes = (ctypes.c_int64,)
+            lib.cavity_run_layout.restype = ctypes.c_int64
+        if (lib.cavity_run_layout(0), lib.cavity_run_layout(1)) != (
+                len(_RUN_DOUBLES), len(_RUN_LONGS)):
+            raise RuntimeError("csrc/slices.c and model.py disagree on cavity_run's layout")
+        sto, prm = self._store, self.params
+        d = np.zeros(len(_RUN_DOUBLES))
+        ints = np.zeros(len(_RUN_LONGS), dtype=np.int64)
+        # the constants, in the order and with the expressions of _consts and GasLaw
+        gas = self._gas
+        d[16:31] = (prm.dt, self._consts[2], prm.cavitator_area, prm.closure_area,
+                    prm.rho * prm.gravity, prm.p_surface, prm.p_vapour, prm.cx0,
+                    0.5 * prm.gravity, gas.rho, gas.rt, gas.min_sigma_c, gas.dn, gas.g,
+                    gas.gamma)
+        ints[8:12] = (prm.slice_every, sto.max_slices, int(gas.s_ref_is_cavity),
+                      int(gas.twin_vortex))
+        ptr = compiled.pointer
+        args = (ptr(sto.birth), ptr(sto.state), sto.cap, ptr(sto.tmp_a), ptr(sto.tmp_b),
+                ptr(sto.cum), ptr(d), ptr(ints))
+        return fn, args, d, ints
 
     def _bind_rows(self) -> tuple:
         # Row views and 0-d constants made once: creating them costs as much per step as the
@@ -227,7 +281,34 @@ class CavityModel:
         vol, s_max, p_cl, x_cl = sc["volume"], sc["s_max"], sc["path_closure"], sc["x_closure"]
         inj = mdot * dt
         gas_out = None
-        for k in range(n):
+        if self._kernel is not None:
+            fn, args, d, ints = self._kernel
+            d[_RUN_INPUTS] = (x0, y0, z0, vx, vy, vz, fy_r, fz_r, p_override, speed, q,
+                              rate_fac, two_v_over_dt, u_birth_y, u_birth_z, inj)
+            d[_RUN_STATE] = (path, mass, injected, leaked, vented, p_c, m_out, vol, s_max,
+                             p_cl, x_cl)
+            ints[0:8] = (0, n, step, lo, n_open, has_marker, frozen, override)
+            ints[13] = 0
+            while True:
+                status = fn(*args)
+                if status != _RUN_NEED_ROOM:
+                    break
+                sto.lo, sto.n_open, sto.has_marker = ints[3:6].tolist()
+                sto.has_marker = bool(sto.has_marker)
+                sto.make_room()
+                ints[3] = sto.lo
+            step, lo, n_open, has_marker = ints[2:6].tolist()
+            has_marker = bool(has_marker)
+            if status == _RUN_BAD_VOLUME:
+                self._fail(f"cavity volume became {d.item(38)} at t = {step * dt:.6g} s")
+            if status == _RUN_BAD_PRESSURE:
+                self._fail(f"cavity pressure became {d.item(36)} at t = {step * dt:.6g} s")
+            (path, mass, injected, leaked, vented, p_c, m_out, vol, s_max, p_cl,
+             x_cl) = d[_RUN_STATE].tolist()
+            if ints.item(13):
+                p_inf = d.item(42)
+                gas_out = (mass, 0.0, *d[43:47].tolist(), m_out, ints.item(12))
+        for k in range(n if self._kernel is None else 0):
             # Step 2: birth at the cavitator, Cx from the birth sigma_c.
             if step % every == 0:
                 t_k = k * dt

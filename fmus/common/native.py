@@ -1,0 +1,150 @@
+"""Optional compiled kernels: C sources of the package built into a shared library and
+loaded with ctypes.
+
+The numpy code stays the reference. A kernel repeats its arithmetic operation for
+operation (IEEE double, no fused multiply-add, no reassociation, the same libm calls), so
+that the two give the same numbers bit for bit; the tests compare them on every path.
+The library is only a way to pay the per-call price of numpy once per step instead of
+some seventy times.
+
+Where the library comes from, first found:
+1. beside the sources, as `_<name>_<hash>.so`: what `supercav build` puts into each FMU;
+2. the user's cache, `$SUPERCAV_CACHE_DIR` or `~/.cache/supercav/kernels`, compiled there
+   on first use with `$CC` or `cc` (an atomic rename: concurrent processes are safe).
+The hash covers the sources, the flags and the machine, so a stale library is never
+loaded. Without a compiler, or with SUPERCAV_KERNELS=numpy, the numpy code runs;
+SUPERCAV_KERNELS=compiled makes a missing library an error instead.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+MODE_ENV = "SUPERCAV_KERNELS"
+CACHE_ENV = "SUPERCAV_CACHE_DIR"
+MODES = ("auto", "numpy", "compiled")
+# IEEE semantics: no contraction into FMA (x86-64 has none at this baseline, other
+# targets may), no fast-math; -O2 vectorises element-wise loops without changing them.
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast-math",
+          "-fno-strict-aliasing")
+_SUFFIX = ".dll" if sys.platform == "win32" else ".so"
+
+_loaded: dict[tuple[str, str], ctypes.CDLL | None] = {}
+_reasons: dict[str, str] = {}
+
+
+class KernelUnavailable(RuntimeError):
+    """SUPERCAV_KERNELS=compiled and the library cannot be built or loaded."""
+
+
+def mode() -> str:
+    value = os.environ.get(MODE_ENV, "auto").strip().lower() or "auto"
+    if value not in MODES:
+        raise ValueError(f"{MODE_ENV}={value!r} (expected one of {', '.join(MODES)})")
+    return value
+
+
+def source_digest(sources: list[Path]) -> str:
+    digest = hashlib.sha256()
+    digest.update(repr((CFLAGS, platform.machine(), sys.platform)).encode())
+    for path in sources:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def library_name(name: str, sources: list[Path]) -> str:
+    return f"_{name}_{source_digest(sources)}{_SUFFIX}"
+
+
+def compiler() -> str | None:
+    cc = os.environ.get("CC") or "cc"
+    return shutil.which(cc)
+
+
+def compile_library(sources: list[Path], target: Path) -> None:
+    """Compile `sources` into the shared library `target` (written atomically)."""
+    cc = compiler()
+    if cc is None:
+        raise KernelUnavailable("no C compiler found ($CC or cc)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=target.name + ".", suffix=".partial", dir=target.parent)
+    os.close(fd)
+    try:
+        cmd = [cc, *CFLAGS, "-o", tmp, *(str(s) for s in sources), "-lm"]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise KernelUnavailable(f"{' '.join(cmd)} failed:\n{done.stderr.strip()}")
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def cache_dir() -> Path:
+    base = os.environ.get(CACHE_ENV)
+    if base:
+        return Path(base)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "supercav" / "kernels"
+
+
+def load(name: str, source_dir: Path) -> ctypes.CDLL | None:
+    """The library of the C sources in `source_dir`, or None (numpy code) when the mode
+    is numpy or it cannot be had; the reason is kept for `reason(name)`."""
+    selected = mode()
+    if selected == "numpy":
+        _reasons[name] = f"{MODE_ENV}=numpy"
+        return None
+    key = (name, str(source_dir))
+    if key not in _loaded:
+        _loaded[key] = _find_or_build(name, source_dir)
+    lib = _loaded[key]
+    if lib is None and selected == "compiled":
+        raise KernelUnavailable(f"compiled kernels '{name}' unavailable: {_reasons.get(name)}")
+    return lib
+
+
+def reason(name: str) -> str | None:
+    """Why the kernels `name` are not in use (None when they are, or were not asked for)."""
+    return _reasons.get(name)
+
+
+def _find_or_build(name: str, source_dir: Path) -> ctypes.CDLL | None:
+    sources = sorted(source_dir.glob("*.c"))
+    if not sources:
+        _reasons[name] = f"no C sources in {source_dir}"
+        return None
+    lib_name = library_name(name, sources)
+    candidates = [source_dir / lib_name, cache_dir() / lib_name]
+    for path in candidates:
+        if path.exists():
+            try:
+                return ctypes.CDLL(str(path))
+            except OSError as exc:
+                _reasons[name] = f"{path}: {exc}"
+    try:
+        compile_library(sources, candidates[-1])
+        return ctypes.CDLL(str(candidates[-1]))
+    except (KernelUnavailable, OSError) as exc:
+        _reasons[name] = str(exc)
+        return None
+
+
+def bundle_library(name: str, source_dir: Path) -> Path | None:
+    """Compile the library of `source_dir` beside its sources (for an FMU's bundle);
+    None when no compiler is available (the FMU then runs the numpy code)."""
+    sources = sorted(source_dir.glob("*.c"))
+    if not sources or compiler() is None:
+        return None
+    target = source_dir / library_name(name, sources)
+    compile_library(sources, target)
+    return target
