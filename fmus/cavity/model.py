@@ -95,15 +95,13 @@ class CavityModel:
 
     def _bind_kernel(self) -> tuple:
         lib = self._lib
-        fn = lib.cavity_run
-        if fn.argtypes is None:  # once per library: pointers must not pass as C ints
-            fn.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
-                           ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
-            fn.restype = ctypes.c_int
-            lib.cavity_run_layout.argtypes = (ctypes.c_int64,)
-            lib.cavity_run_layout.restype = ctypes.c_int64
-        if (lib.cavity_run_layout(0), lib.cavity_run_layout(1)) != (
-                len(_RUN_DOUBLES), len(_RUN_LONGS)):
+        # a function object of this model's own that keeps the GIL (the arrays it writes
+        # are the model's; releasing and taking the GIL back costs more than the call)
+        fn = ctypes.PYFUNCTYPE(ctypes.c_int, *(ctypes.c_void_p,) * 2, ctypes.c_int64,
+                               *(ctypes.c_void_p,) * 5)(("cavity_run", lib))
+        layout = lib["cavity_run_layout"]
+        layout.argtypes, layout.restype = (ctypes.c_int64,), ctypes.c_int64
+        if (layout(0), layout(1)) != (len(_RUN_DOUBLES), len(_RUN_LONGS)):
             raise RuntimeError("csrc/slices.c and model.py disagree on cavity_run's layout")
         sto, prm = self._store, self.params
         d = np.zeros(len(_RUN_DOUBLES))
@@ -547,7 +545,8 @@ class CavityModel:
         """Cavity geometry at the body's stations for the current state and the pose in
         `inputs` (see StationGeometry)."""
         u = unpack(inputs)
-        return station_geometry(self._store, self.params, u, self._sc["x_closure"])
+        return station_geometry(self._store, self.params, u, self._sc["x_closure"],
+                                lib=self._lib)
 
     def station_geometry_into(self, velocity: np.ndarray, attitude: np.ndarray,
                               out: np.ndarray) -> np.ndarray:
@@ -568,7 +567,8 @@ class CavityModel:
             u = unpack_pose(self.cavitator_position, velocity, attitude)
         else:
             u = (x, y, z, *v, *a)
-        return station_geometry_into(self._store, self.params, u, sc["x_closure"], out)
+        return station_geometry_into(self._store, self.params, u, sc["x_closure"], out,
+                                     lib=self._lib)
 
     # -------------------------------------------------------------------- state
     def get_state(self) -> dict[str, np.ndarray]:

@@ -11,12 +11,17 @@ chord midpoints, which keeps them second-order accurate.
 
 from __future__ import annotations
 
+import ctypes
 import math
+import struct
+import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..common.errors import ModelValidityError
+from . import compiled
 from . import store as st
 from .params import CavityParams
 
@@ -64,26 +69,35 @@ def empty_geometry(k: int) -> StationGeometry:
 
 
 def station_geometry(store: st.SliceStore, params: CavityParams, u: tuple[float, ...],
-                     x_closure: float) -> StationGeometry:
+                     x_closure: float, lib: ctypes.CDLL | None = None) -> StationGeometry:
     """Geometry at the stations for the slices in `store` and the pose in `u` (the checked
-    inputs from inputs.unpack); x_closure is the launch x of the closure point.
+    inputs from inputs.unpack); x_closure is the launch x of the closure point; lib: the
+    cavity's compiled kernels (compiled.library()), None for the numpy code.
 
     Only the slices spanned by the stations enter, so the cost hardly grows with the
     cavity's slice count.
     """
     out = np.empty((len(GEOMETRY_FIELDS), params.station_array.size))
-    inside = station_geometry_into(store, params, u, x_closure, out)
+    inside = station_geometry_into(store, params, u, x_closure, out, lib)
     return StationGeometry(*out, inside=inside)
 
 
 def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[float, ...],
-                          x_closure: float, out: np.ndarray) -> np.ndarray:
+                          x_closure: float, out: np.ndarray,
+                          lib: ctypes.CDLL | None = None) -> np.ndarray:
     """station_geometry written into the rows of `out` (6, K), in the order of
     StationGeometry's fields (zero behind the closure); returns `inside`.
 
     The arithmetic is the reference one, element for element; the rows that share a
     formula go through numpy together, and np.interp's compiled core is called directly.
+    With `lib`, csrc/stations.c does the same operations in one call (the same numbers,
+    bit for bit); the calls it does not take (no slices to interpolate, an unusual `out`,
+    angles math.cos rejects) run the numpy code.
     """
+    if lib is not None:
+        inside = _compiled_geometry_into(store, params, u, x_closure, out, lib)
+        if inside is not None:
+            return inside
     s_k = params.station_array
     n_k = s_k.size
     lo, hi = store.lo, store.hi
@@ -166,6 +180,122 @@ def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[f
     if not inside.all():
         out[:, ~inside] = 0.0
     return inside
+
+
+class _StationCall(ctypes.Structure):
+    """csrc/stations.c station_call: the kernel's arguments, one struct so that a call costs
+    one ctypes argument."""
+
+    _fields_ = [
+        ("birth", ctypes.c_void_p), ("state", ctypes.c_void_p), ("cap", ctypes.c_int64),
+        ("stations", ctypes.c_void_p), ("n_stations", ctypes.c_int64),
+        ("stations_ascending", ctypes.c_int64), ("inside", ctypes.c_void_p),
+        ("out", ctypes.c_void_p),
+        ("lo", ctypes.c_int64), ("hi", ctypes.c_int64),
+        ("x_closure", ctypes.c_double), ("dt", ctypes.c_double),
+        ("cavitator_radius", ctypes.c_double), ("x_cav", ctypes.c_double),
+        ("y_cav", ctypes.c_double), ("z_cav", ctypes.c_double), ("vx", ctypes.c_double),
+        ("phi", ctypes.c_double), ("theta", ctypes.c_double), ("psi", ctypes.c_double),
+    ]
+
+
+# The per-call fields, lo .. psi, written with one pack_into (a fifth of the cost of
+# setting them one by one or of passing them as ctypes arguments).
+_PER_CALL = struct.Struct("=2q10d")
+_PER_CALL_OFFSET = _StationCall.lo.offset
+
+
+class _StationKernel:
+    """The kernel's struct for one store and station set, with the arrays its pointers
+    point into (held here so that the addresses stay valid)."""
+
+    __slots__ = ("function", "lib", "birth", "state", "stations", "inside", "out", "call")
+
+    def __init__(self, function: Callable[[_StationCall], int], lib: ctypes.CDLL,
+                 store: st.SliceStore, s_k: np.ndarray) -> None:
+        self.function, self.lib = function, lib
+        self.birth, self.state, self.stations = store.birth, store.state, s_k
+        self.inside = np.zeros(s_k.size, dtype=bool)
+        self.out: np.ndarray | None = None
+        ptr = compiled.pointer
+        self.call = _StationCall(
+            birth=ptr(store.birth), state=ptr(store.state), cap=store.cap,
+            stations=ptr(s_k), n_stations=s_k.size, stations_ascending=int(_ascending(s_k)),
+            inside=ptr(self.inside), out=None)
+
+    def adopt(self, out: np.ndarray) -> bool:
+        """Point the kernel at `out`; False when it cannot write there directly (the
+        numpy code then serves the call)."""
+        if not (type(out) is np.ndarray and out.dtype == np.float64
+                and out.shape == (len(GEOMETRY_FIELDS), self.stations.size)
+                and out.flags.c_contiguous and out.flags.writeable):
+            return False
+        self.call.out = compiled.pointer(out)
+        self.out = out
+        return True
+
+
+# Per store (by id, dropped when the store dies): the kernel struct, made once.
+_KERNELS: dict[int, _StationKernel] = {}
+# Per library (by id, with the library held): cavity_station_geometry, its types set once.
+_FUNCTIONS: dict[int, tuple[ctypes.CDLL, Callable[[_StationCall], int]]] = {}
+
+
+def _kernel_function(lib: ctypes.CDLL) -> Callable[[_StationCall], int]:
+    hit = _FUNCTIONS.get(id(lib))
+    if hit is None or hit[0] is not lib:
+        # A function object of our own (its types concern no other caller) that keeps the
+        # GIL: the struct it reads is the store's, and another thread must not rewrite it
+        # mid-call (it is also cheaper than releasing and taking the GIL back).
+        prototype = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.POINTER(_StationCall))
+        function = prototype(("cavity_station_geometry", lib))
+        size = lib["cavity_station_call_size"]
+        size.argtypes, size.restype = (), ctypes.c_int64
+        if (size() != ctypes.sizeof(_StationCall)
+                or _StationCall.psi.offset + 8 - _PER_CALL_OFFSET != _PER_CALL.size):
+            raise RuntimeError("csrc/stations.c and stations.py disagree on station_call's "
+                               "layout")
+        hit = _FUNCTIONS[id(lib)] = (lib, function)
+    return hit[1]
+
+
+def _station_kernel(store: st.SliceStore, s_k: np.ndarray,
+                    lib: ctypes.CDLL) -> _StationKernel | None:
+    if s_k.dtype != np.float64 or not s_k.flags.c_contiguous:
+        return None
+    kernel = _StationKernel(_kernel_function(lib), lib, store, s_k)
+    key = id(store)
+    if key not in _KERNELS:
+        weakref.finalize(store, _KERNELS.pop, key, None)
+    _KERNELS[key] = kernel
+    return kernel
+
+
+def _compiled_geometry_into(store: st.SliceStore, params: CavityParams,
+                            u: tuple[float, ...], x_closure: float, out: np.ndarray,
+                            lib: ctypes.CDLL) -> np.ndarray | None:
+    """station_geometry_into through csrc/stations.c; None leaves the call to the numpy
+    code (which then does what it always does, its errors included)."""
+    s_k = params.station_array
+    lo, hi = store.lo, store.hi
+    phi, theta, psi = u[6], u[7], u[8]
+    # Fewer than two slices: nothing to interpolate. An infinite angle: math.cos raises.
+    if hi - lo < 2 or not math.isfinite(phi + theta + psi):
+        return None
+    kernel = _KERNELS.get(id(store))
+    if (kernel is None or kernel.birth is not store.birth or kernel.state is not store.state
+            or kernel.stations is not s_k or kernel.lib is not lib):
+        kernel = _station_kernel(store, s_k, lib)
+        if kernel is None:
+            return None
+    if out is not kernel.out and not kernel.adopt(out):
+        return None
+    _check_order(store, lo, hi)
+    _PER_CALL.pack_into(kernel.call, _PER_CALL_OFFSET, lo, hi, x_closure, params.dt,
+                        params.cavitator_radius, u[0], u[1], u[2], u[3], phi, theta, psi)
+    if kernel.function(kernel.call):
+        return None  # a call the kernel refused (a bad index, no memory): nothing written
+    return kernel.inside.copy()
 
 
 def _check_order(store: st.SliceStore, lo: int, hi: int) -> None:

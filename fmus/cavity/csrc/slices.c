@@ -45,8 +45,9 @@ enum { RUN_DONE = 0, RUN_NEED_ROOM = 1, RUN_BAD_VOLUME = 2, RUN_BAD_PRESSURE = 3
 
 int64_t cavity_run_layout(int64_t which) { return which == 0 ? N_DOUBLES : N_LONGS; }
 
-/* np.maximum: the first operand unless the second is larger or the first is not NaN */
-static inline double np_maximum(double a, double b) { return (a >= b || a != a) ? a : b; }
+/* np.maximum as numpy 2.4 computes it on x86 (SSE max): the second operand on a tie
+ * (np.maximum(0.0, -0.0) is -0.0), NaN from either side */
+static inline double np_maximum(double a, double b) { return (a > b || a != a) ? a : b; }
 
 /* fmus/cavity/leakage.py leakage_flow; returns the regime */
 static int64_t leakage_flow(double speed, double sigma_v, double sigma_c, double s_ref,
