@@ -26,7 +26,8 @@ class FmuSpec:
 CATALOG: tuple[FmuSpec, ...] = (
     FmuSpec("Cavity", "cavity.cavity_fmu", "cavity", "unsteady ventilated cavity",
             kernels=(("cavity", "cavity/csrc"),)),
-    FmuSpec("Vehicle", "vehicle.vehicle_fmu", "vehicle", "6-DOF vehicle with planing"),
+    FmuSpec("Vehicle", "vehicle.vehicle_fmu", "vehicle", "6-DOF vehicle with planing",
+            kernels=(("vehicle", "vehicle/csrc"),)),
     FmuSpec("PitchADRC", "controllers.pitch_adrc_fmu", "pitch", "ADRC pitch controller"),
     FmuSpec("PitchPID", "controllers.pitch_pid_fmu", "pitch", "PID pitch controller"),
     FmuSpec("DepthLoop", "controllers.depth_loop_fmu", "depth", "outer depth loop"),

@@ -113,6 +113,32 @@ def load(name: str, source_dir: Path) -> ctypes.CDLL | None:
     return lib
 
 
+KERNEL_CHOICES = ("auto", "numpy", "compiled")
+
+
+def library(name: str, source_dir: Path, kernels: str = "auto") -> ctypes.CDLL | None:
+    """What a model asks for: kernels "auto" takes the library when it can be had
+    (SUPERCAV_KERNELS decides first), "numpy" never does, "compiled" raises when it
+    cannot."""
+    if kernels not in KERNEL_CHOICES:
+        raise ValueError(f"kernels = {kernels!r} (expected one of {', '.join(KERNEL_CHOICES)})")
+    if kernels == "numpy":
+        return None
+    lib = load(name, source_dir)
+    if lib is None and kernels == "compiled":
+        raise KernelUnavailable(f"the compiled kernels '{name}' are unavailable: "
+                                f"{reason(name)}")
+    return lib
+
+
+def pointer(array) -> int:
+    """Address of a C-contiguous numpy array's data (the arrays passed are preallocated
+    and never reallocated, so the address is taken once)."""
+    if not array.flags.c_contiguous:
+        raise ValueError("kernel arrays must be C-contiguous")
+    return array.ctypes.data
+
+
 def reason(name: str) -> str | None:
     """Why the kernels `name` are not in use (None when they are, or were not asked for)."""
     return _reasons.get(name)

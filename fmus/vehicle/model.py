@@ -15,12 +15,15 @@ Frames, signs and names: docs/conventions.md; equations and choices: docs/vehicl
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..common import blas, native
 from ..common.errors import ModelInputError, ModelValidityError
 from . import forces
 from . import planing as pl
@@ -32,11 +35,22 @@ from .rigid_body import inverse4
 _DURATION_RTOL = 1e-9
 _SCALAR_INPUTS = ("delta_h", "delta_v", "sigma", "thrust")
 
+KERNEL_NAME = "vehicle"
+KERNEL_SOURCES = Path(__file__).resolve().parent / "csrc"
+# csrc/rk4.c's constants: _rhs_constants (29), the step, the form and its coefficients
+_RK4_CONSTANTS = 61
+_RK4_STEP = slice(29, 33)  # h, h / 2, h / 6, form (0 none, 1 Paryshev, 2 Logvinovich)
+_RK4_PARYSHEV = slice(33, 53)  # conv (8), k_vx (4), k_vx2 (4), ax (4)
+_RK4_LOGVINOVICH = slice(53, 61)  # x, cy, sy, c0, c1, r0, r1, coef
+
 
 class VehicleModel:
     """Vehicle dynamics; see the module docstring. Call initialize() before advance()."""
 
-    def __init__(self, params: VehicleParams | None = None) -> None:
+    def __init__(self, params: VehicleParams | None = None, kernels: str = "auto") -> None:
+        """kernels: "auto" integrates with the compiled RK4 of csrc/ when it can be had
+        (the same numbers as the Python kernel, bit for bit; fmus/common/native.py),
+        "numpy" never, "compiled" requires it."""
         p = params if params is not None else VehicleParams()
         self.params = p
         k = p.n_stations
@@ -78,6 +92,50 @@ class VehicleModel:
         self._f: Callable[..., tuple[float, ...]] | None = None
         self._form: pl.ParyshevForm | pl.LogvinovichForm | None = None
         self._paryshev = pl.ParyshevForm(x)
+        self._rk4 = self._bind_kernel(kernels)
+
+    @property
+    def kernels(self) -> str:
+        """"compiled" or "numpy": which code integrates this model."""
+        return "compiled" if self._rk4 is not None else "numpy"
+
+    def _bind_kernel(self, kernels: str) -> tuple | None:
+        lib = native.library(KERNEL_NAME, KERNEL_SOURCES, kernels)
+        gemv = blas.numpy_gemv() if lib is not None else None
+        if gemv is None:
+            if lib is not None and kernels == "compiled":
+                raise native.KernelUnavailable(
+                    "the vehicle's compiled RK4 needs numpy's BLAS dgemv (to round the "
+                    "planing products as numpy does), which was not found")
+            return None
+        # a function object of this model's own that keeps the GIL (see the cavity's)
+        fn = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_int64,
+                               *(ctypes.c_void_p,) * 3, ctypes.c_int64,
+                               ctypes.c_void_p)(("vehicle_rk4", lib))
+        layout = lib["vehicle_rk4_layout"]
+        layout.argtypes, layout.restype = (), ctypes.c_int64
+        if layout() != _RK4_CONSTANTS:
+            raise RuntimeError("csrc/rk4.c and model.py disagree on the constants' layout")
+        work = np.zeros(13)
+        consts = np.zeros(_RK4_CONSTANTS)
+        done = np.zeros(1, dtype=np.int64)
+        ptr = native.pointer
+        return (fn, work, consts, done, ptr(work), ptr(consts), ptr(self._paryshev.q),
+                gemv[0], gemv[1], ptr(done))
+
+    def _pack_kernel(self) -> None:
+        """The compiled kernel's constants for the frozen coefficients (after _prepare)."""
+        consts = self._rk4[2]
+        h = self.params.dt
+        form = self._form
+        kind = 0 if form is None else (1 if form is self._paryshev else 2)
+        consts[:_RK4_STEP.stop] = (*self._rhs_constants(), h, 0.5 * h, h / 6.0, kind)
+        if kind == 1:
+            consts[_RK4_PARYSHEV] = (*(v for pair in form.conv for v in pair), *form.k_vx,
+                                     *form.k_vx2, *form.ax)
+        elif kind == 2:
+            consts[_RK4_LOGVINOVICH] = (form.x, form.cy, form.sy, form.c0, form.c1, form.r0,
+                                        form.r1, form.coef)
 
     # ------------------------------------------------------------------ lifecycle
     def initialize(self, inputs: VehicleInputs | None = None) -> None:
@@ -290,6 +348,8 @@ class VehicleModel:
                 (a[2][0], a[2][1], a[2][2] + jy, a[2][3]),
                 (a[3][0], a[3][1], a[3][2], a[3][3] + jz)))
         self._f = self._rhs()  # the kernel of these coefficients, for every step until the next
+        if self._rk4 is not None:
+            self._pack_kernel()
         self._prepared = True
 
     def _check_validity(self) -> None:
@@ -308,26 +368,28 @@ class VehicleModel:
                 f"cavity, R_cav > R_body ({bad.size} station(s) affected)")
 
     # ------------------------------------------------------------------ integration
+    def _rhs_constants(self) -> tuple[float, ...]:
+        """The frozen coefficients of the kernel, in the order of _RK4_CONSTANTS up to the
+        inverse mass matrix (the Python closure and the compiled kernel take them from
+        here)."""
+        p = self.params
+        m = p.mass
+        jx, jy, jz = self._jx, self._jy, self._jz
+        return (m, 1.0 / m, m * p.gravity, (jz - jy) / jx, jx - jz, jy - jx, self._xc,
+                *self._nc, self._kc, float(p.thrust_mode == "cancel_drag"), self._thrust,
+                *(a for row in self._minv for a in row))
+
     def _rhs(self) -> Callable[..., tuple[float, ...]]:
         """dy/dt as a closure over the frozen coefficients, on Python floats.
 
         Arguments: body velocity, quaternion, body angular velocity (the position does
         not enter); returns the 13 derivatives in state order.
         """
-        p = self.params
-        m = p.mass
-        im = 1.0 / m
-        mg = m * p.gravity
-        jx, jy, jz = self._jx, self._jy, self._jz
-        cjx, cjy, cjz = (jz - jy) / jx, jx - jz, jy - jx
-        xc = self._xc
-        ncx, ncy, ncz = self._nc
-        kc = self._kc
+        (m, im, mg, cjx, cjy, cjz, xc, ncx, ncy, ncz, kc, cancel, thrust,
+         a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23,
+         a30, a31, a32, a33) = self._rhs_constants()
         # thrust along the axis: cancels the cavitator's axial force, or the input value
-        cancel = p.thrust_mode == "cancel_drag"
-        thrust = self._thrust
-        (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (
-            a30, a31, a32, a33) = self._minv
+        cancel = cancel != 0.0
         planing = self._form.force if self._form is not None else None
         sqrt = math.sqrt
 
@@ -382,6 +444,15 @@ class VehicleModel:
     def _integrate(self, n: int) -> None:
         self._out = None
         h = self.params.dt
+        if self._rk4 is not None:
+            fn, work, _, done, *args = self._rk4
+            work[:] = self._y
+            status = fn(args[0], n, *args[1:5], args[5])
+            self._step += done.item(0)
+            self._y = work.copy()
+            if status:
+                self._blew_up(h)
+            return
         h2 = 0.5 * h
         h6 = h / 6.0
         f = self._f
@@ -415,15 +486,18 @@ class VehicleModel:
             norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
             if not (math.isfinite(sum(y)) and norm > 0.0):
                 self._y = np.array([px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz])
-                raise ModelValidityError(
-                    f"integration blew up at t = {self._t0 + (self._step + 1) * h:.6g} s "
-                    f"(step {self._step + 1}): the state became non-finite; the last finite "
-                    f"state, at t = {self.time:.6g} s, is kept")
+                self._blew_up(h)
             px, py, pz, vx, vy, vz = y[:6]
             q0, q1, q2, q3 = y[6] / norm, y[7] / norm, y[8] / norm, y[9] / norm
             wx, wy, wz = y[10:]
             self._step += 1
         self._y = np.array([px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz])
+
+    def _blew_up(self, h: float) -> None:
+        raise ModelValidityError(
+            f"integration blew up at t = {self._t0 + (self._step + 1) * h:.6g} s "
+            f"(step {self._step + 1}): the state became non-finite; the last finite "
+            f"state, at t = {self.time:.6g} s, is kept")
 
     # ------------------------------------------------------------------ outputs
     def _evaluate_outputs(self) -> tuple:
