@@ -16,6 +16,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -106,6 +107,20 @@ def _stamp_of(fmu: Path) -> str | None:
         return None
 
 
+def _private_name(item: FmuSpec, digest: str) -> str:
+    return f"_supercav_{item.name}_{digest}"
+
+
+def _forget_stage_modules(entry: str, private: str) -> None:
+    """pythonfmu imports the entry script to read the model's variables, which loads the
+    staged bundle under the FMU's own module names. Left in sys.modules, an FMU of this
+    build instantiated later in this process would run that copy, whose folder (with its
+    compiled kernels) is gone, instead of the one extracted from the FMU."""
+    for name in [m for m in sys.modules
+                 if m == entry or m == private or m.startswith(private + ".")]:
+        del sys.modules[name]
+
+
 def _stage(item: FmuSpec, stage: Path, digest: str) -> Path:
     bundle = stage
     for path in _package_files():
@@ -120,7 +135,7 @@ def _stage(item: FmuSpec, stage: Path, digest: str) -> Path:
     (bundle / STAMP_FILE).write_text(json.dumps(stamp, indent=1))
     script = stage / f"supercav_{item.name.lower()}_{digest}.py"
     script.write_text(ENTRY_TEMPLATE.format(
-        name=item.name, private=f"_supercav_{item.name}_{digest}", bundle=BUNDLE_NAME,
+        name=item.name, private=_private_name(item, digest), bundle=BUNDLE_NAME,
         module=item.module, cls=item.class_name))
     return script
 
@@ -150,9 +165,12 @@ def build_fmu(item: FmuSpec, out_dir: Path, force: bool = False) -> BuildResult:
         stage = Path(tmp)
         script = _stage(item, stage, digest)
         project_files = [p for p in stage.iterdir() if p != script]
-        built = FmuBuilder.build_FMU(
-            script, dest=stage / "out" / f"{item.name}.fmu", project_files=project_files,
-            canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        try:
+            built = FmuBuilder.build_FMU(
+                script, dest=stage / "out" / f"{item.name}.fmu", project_files=project_files,
+                canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        finally:
+            _forget_stage_modules(script.stem, _private_name(item, digest))
         partial = target.with_suffix(".fmu.partial")
         shutil.copy2(built, partial)
         os.replace(partial, target)

@@ -11,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from ..common import native
 from ..common.fmu_base import SupercavSlave
 from ..common.variables import Var
-from .model import OUTPUT_VECTOR, VehicleModel
+from .model import KERNEL_NAME, OUTPUT_VECTOR, VehicleModel
 from .params import VehicleInputs, VehicleParams
 
 _D = VehicleParams()
@@ -131,6 +132,9 @@ class Vehicle(SupercavSlave):
             planing_law=self.value("planing_law"), planing_frame=self.value("planing_frame"),
             thrust_mode=self.value("thrust_mode"))
         model = VehicleModel(params)
+        if model.kernels == "numpy":
+            self.log("Vehicle: integrating with the Python kernel, the same numbers slower "
+                     f"(compiled kernel: {native.reason(KERNEL_NAME) or 'no numpy BLAS'})")
         first = self.blocks[_STATIONS[0][0]].start
         block = self.real[first:first + 6 * K].reshape(6, K)  # a view of the inputs
         self._inputs = VehicleInputs.from_stations(0.0, 0.0, 0.0, block)

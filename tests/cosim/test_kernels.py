@@ -1,0 +1,67 @@
+"""The compiled kernels inside the FMUs: the same run as the numpy code, bit for bit.
+
+The unit tests (tests/fmus/*/test_compiled*.py) compare the models; this compares whole
+co-simulations through the built FMUs, once with the kernels the FMUs bundle and once
+with SUPERCAV_KERNELS=numpy, which the FMUs read when they are instantiated."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.master import simulate
+from cosim.slave import initialize, open_slave
+from cosim.system import load_system
+from fmus.cavity import compiled
+from fmus.common import native
+
+pytestmark = pytest.mark.skipif(compiled.library() is None,
+                                reason=f"no compiled kernels: {native.reason('cavity')}")
+
+NUMPY_NOTICES = ("Cavity: running the numpy code", "Vehicle: integrating with the Python")
+
+
+def _run(fmu_dir: Path, scenario: str, stop: float, step: float | None = None):
+    system = load_system(scenario, fmu_dir=fmu_dir, stop_time=stop, step=step)
+    result = simulate(system, progress=False)
+    assert result.ok, result.status_line()
+    return result
+
+
+def _notices(fmu_dir: Path) -> list[str]:
+    """What the physics FMUs log about their kernels when they are set up."""
+    found = []
+    for name in ("Cavity", "Vehicle"):
+        slave = open_slave(fmu_dir / f"{name}.fmu")
+        try:
+            initialize(slave)
+            found += [text for _, text in slave.messages if text.startswith(NUMPY_NOTICES)]
+        finally:
+            slave.free()
+    return found
+
+
+def test_the_fmus_say_when_they_run_the_numpy_code(
+        fmu_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    assert _notices(fmu_dir) == []
+    monkeypatch.setenv(native.MODE_ENV, "numpy")
+    notices = _notices(fmu_dir)
+    assert len(notices) == 2 and all("SUPERCAV_KERNELS=numpy" in n for n in notices)
+
+
+@pytest.mark.parametrize(("scenario", "stop", "step"), [
+    ("depth-dqn-adrc", 0.4, None),
+    ("depth-dqn-adrc", 0.05, 1e-4),
+    ("pitch-adrc-sine", 0.3, None),
+])
+def test_fmu_runs_are_identical_with_and_without_the_kernels(
+        fmu_dir: Path, monkeypatch: pytest.MonkeyPatch, scenario: str, stop: float,
+        step: float | None) -> None:
+    fast = _run(fmu_dir, scenario, stop, step)
+    monkeypatch.setenv(native.MODE_ENV, "numpy")
+    slow = _run(fmu_dir, scenario, stop, step)
+    assert fast.names == slow.names
+    for name in fast.names:
+        assert np.array_equal(fast[name], slow[name], equal_nan=True), name
