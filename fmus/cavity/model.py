@@ -245,14 +245,12 @@ class CavityModel:
         sc["sigma_v"], sc["sigma_c"], sc["q_out"], sc["m_out"] = sigma_v, sigma_c, q_out, m_out
         self._regime = regime
 
-    def _run(self, n: int, u: tuple[float, ...], frozen: bool) -> None:
-        """n internal steps with inputs u held. frozen=True keeps p_c fixed (steady pre-roll)."""
-        sto = self._store
-        sc = self._sc
+    def _held(self, u: tuple[float, ...]) -> tuple[float, ...]:
+        """What the steps of an advance hold, in the order of the kernel's input block
+        (_RUN_INPUTS): position, velocity, the side force's per-slice terms, p_override
+        (nan: hydrostatic), speed, dynamic pressure, slice-birth factors, injected mass."""
         x0, y0, z0, vx, vy, vz, phi, theta, psi, _fx, fy, fz, mdot, p_override = u
-        override = p_override == p_override
-        (dt, rho, pkd_fac, rate_c, sn, s_close, every, rho_grav, p_surf, p_v, cx0,
-         max_slices) = self._consts
+        dt, rho, rate_c, sn = self.params.dt, self.params.rho, self._consts[3], self._consts[4]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         # Side force only (body y, z) rotated into the launch frame (rows 2-3, columns 2-3
         # of R_LB, see fmus/common/frames.py); stored per slice as -F / rho.
@@ -266,6 +264,77 @@ class CavityModel:
         two_v_over_dt = 2.0 * speed / dt  # den = 2 V S / dt gives half-step increments
         # Drift rate at birth (nothing ahead yet, S = Sn): the trapezoid's first half step.
         u_birth_y, u_birth_z = fy_r / (two_v_over_dt * sn), fz_r / (two_v_over_dt * sn)
+        return (x0, y0, z0, vx, vy, vz, fy_r, fz_r, p_override, speed, q, rate_fac,
+                two_v_over_dt, u_birth_y, u_birth_z, mdot * dt)
+
+    def _run(self, n: int, u: tuple[float, ...], frozen: bool) -> None:
+        """n internal steps with inputs u held. frozen=True keeps p_c fixed (steady pre-roll)."""
+        held = self._held(u)
+        if self._kernel is not None:
+            self._run_compiled(n, held, frozen)
+        else:
+            self._run_numpy(n, held, frozen)
+
+    def _run_compiled(self, n: int, held: tuple[float, ...], frozen: bool) -> None:
+        """_run_numpy's steps in csrc/slices.c: the same numbers, bit for bit."""
+        fn, args, d, ints = self._kernel
+        sto, sc = self._store, self._sc
+        d[_RUN_INPUTS] = held
+        d[_RUN_STATE] = (sc["path"], sc["mass"], sc["injected"], sc["leaked"], sc["vented"],
+                         sc["p_c"], sc["m_out"], sc["volume"], sc["s_max"],
+                         sc["path_closure"], sc["x_closure"])
+        ints[0:8] = (0, n, self._step, sto.lo, sto.n_open, sto.has_marker, frozen,
+                     held[8] == held[8])
+        ints[13] = 0
+        status = fn(*args)
+        while status == _RUN_NEED_ROOM:
+            sto.lo, sto.n_open, sto.has_marker = ints.item(3), ints.item(4), bool(ints.item(5))
+            sto.make_room()
+            ints[3] = sto.lo
+            status = fn(*args)
+        step, lo, n_open, has_marker = ints[2:6].tolist()
+        dt = self.params.dt
+        if status == _RUN_BAD_VOLUME:
+            self._fail(f"cavity volume became {d.item(38)} at t = {step * dt:.6g} s")
+        if status == _RUN_BAD_PRESSURE:
+            self._fail(f"cavity pressure became {d.item(36)} at t = {step * dt:.6g} s")
+        (path, mass, injected, leaked, vented, p_c, m_out, vol, s_max, p_cl, x_cl, p_inf,
+         p_g, sigma_v, sigma_c, q_out) = d[31:47].tolist()
+        gas_out = ((mass, 0.0, p_g, sigma_v, sigma_c, q_out, m_out, ints.item(12))
+                   if ints.item(13) else None)
+        sto.lo, sto.n_open, sto.has_marker = lo, n_open, bool(has_marker)
+        self._finish(n, held, step, path, injected, mass, leaked, vented, vol, s_max, p_cl,
+                     x_cl, p_inf, p_c, gas_out)
+
+    def _finish(self, n: int, held: tuple[float, ...], step: int, path: float,
+                injected: float, mass: float, leaked: float, vented: float, vol: float,
+                s_max: float, p_cl: float, x_cl: float, p_inf: float, p_c: float,
+                gas_out: tuple | None) -> None:
+        """The state after an advance's steps, written back (both code paths)."""
+        sc, dt = self._sc, self.params.dt
+        x0, y0, z0, vx, vy, vz = held[:6]
+        self._step = step
+        sc["path"], sc["injected"], sc["mass"], sc["leaked"], sc["vented"] = (
+            path, injected, mass, leaked, vented)
+        sc["volume"], sc["s_max"], sc["length"] = vol, s_max, path - p_cl
+        sc["path_closure"], sc["x_closure"] = p_cl, x_cl
+        sc["x"], sc["y"], sc["z"] = x0 + vx * n * dt, y0 + vy * n * dt, z0 + vz * n * dt
+        sc["speed"] = held[9]
+        if gas_out is not None:
+            sc["p_inf"] = p_inf
+            sc["p_g"], sc["sigma_v"], sc["sigma_c"], sc["q_out"], sc["m_out"] = gas_out[2:7]
+            sc["p_c"] = p_c
+            self._regime = gas_out[7]
+
+    def _run_numpy(self, n: int, held: tuple[float, ...], frozen: bool) -> None:
+        """The reference steps (numpy on the live slices); see the module docstring."""
+        sto = self._store
+        sc = self._sc
+        (x0, y0, z0, vx, vy, vz, fy_r, fz_r, p_override, speed, q, rate_fac, two_v_over_dt,
+         u_birth_y, u_birth_z, inj) = held
+        override = p_override == p_override
+        (dt, rho, pkd_fac, rate_c, sn, s_close, every, rho_grav, p_surf, p_v, cx0,
+         max_slices) = self._consts
         gas = self._gas.state
         (birth, state, r_x, r_p, r_pkd, r_vod, r_f2, r_s, r_d, r_w, r_h2, r_u2, r_uy,
          tmp_a, tmp_b, cum_row, mask_row, c_half, c_sn, c_close, c_g) = self._rows
@@ -277,36 +346,9 @@ class CavityModel:
         p_c, m_out = sc["p_c"], sc["m_out"]
         lo, n_open, has_marker = sto.lo, sto.n_open, sto.has_marker
         vol, s_max, p_cl, x_cl = sc["volume"], sc["s_max"], sc["path_closure"], sc["x_closure"]
-        inj = mdot * dt
         gas_out = None
-        if self._kernel is not None:
-            fn, args, d, ints = self._kernel
-            d[_RUN_INPUTS] = (x0, y0, z0, vx, vy, vz, fy_r, fz_r, p_override, speed, q,
-                              rate_fac, two_v_over_dt, u_birth_y, u_birth_z, inj)
-            d[_RUN_STATE] = (path, mass, injected, leaked, vented, p_c, m_out, vol, s_max,
-                             p_cl, x_cl)
-            ints[0:8] = (0, n, step, lo, n_open, has_marker, frozen, override)
-            ints[13] = 0
-            while True:
-                status = fn(*args)
-                if status != _RUN_NEED_ROOM:
-                    break
-                sto.lo, sto.n_open, sto.has_marker = ints[3:6].tolist()
-                sto.has_marker = bool(sto.has_marker)
-                sto.make_room()
-                ints[3] = sto.lo
-            step, lo, n_open, has_marker = ints[2:6].tolist()
-            has_marker = bool(has_marker)
-            if status == _RUN_BAD_VOLUME:
-                self._fail(f"cavity volume became {d.item(38)} at t = {step * dt:.6g} s")
-            if status == _RUN_BAD_PRESSURE:
-                self._fail(f"cavity pressure became {d.item(36)} at t = {step * dt:.6g} s")
-            (path, mass, injected, leaked, vented, p_c, m_out, vol, s_max, p_cl,
-             x_cl) = d[_RUN_STATE].tolist()
-            if ints.item(13):
-                p_inf = d.item(42)
-                gas_out = (mass, 0.0, *d[43:47].tolist(), m_out, ints.item(12))
-        for k in range(n if self._kernel is None else 0):
+        p_inf = sc["p_inf"]
+        for k in range(n):
             # Step 2: birth at the cavitator, Cx from the birth sigma_c.
             if step % every == 0:
                 t_k = k * dt
@@ -421,18 +463,8 @@ class CavityModel:
                 if not math.isfinite(p_c):
                     self._fail(f"cavity pressure became {p_c} at t = {step * dt:.6g} s")
         sto.lo, sto.n_open, sto.has_marker = lo, n_open, has_marker
-        self._step = step
-        sc["path"], sc["injected"], sc["mass"], sc["leaked"], sc["vented"] = (
-            path, injected, mass, leaked, vented)
-        sc["volume"], sc["s_max"], sc["length"] = vol, s_max, path - p_cl
-        sc["path_closure"], sc["x_closure"] = p_cl, x_cl
-        sc["x"], sc["y"], sc["z"] = x0 + vx * n * dt, y0 + vy * n * dt, z0 + vz * n * dt
-        sc["speed"] = speed
-        if gas_out is not None:
-            sc["p_inf"] = p_inf
-            sc["p_g"], sc["sigma_v"], sc["sigma_c"], sc["q_out"], sc["m_out"] = gas_out[2:7]
-            sc["p_c"] = p_c
-            self._regime = gas_out[7]
+        self._finish(n, held, step, path, injected, mass, leaked, vented, vol, s_max, p_cl,
+                     x_cl, p_inf, p_c, gas_out)
 
     def _fail(self, what: str) -> None:
         self._initialized = False

@@ -1,4 +1,4 @@
-"""numpy's own BLAS matrix-vector product, for compiled kernels that must round like numpy.
+"""numpy's own BLAS products, for compiled kernels that must round like numpy.
 
 A product `a @ x` of a (m, n) matrix by an n-vector goes through the BLAS numpy was built
 with (OpenBLAS in the numpy wheels), whose kernels have their own summation order and use
@@ -29,33 +29,58 @@ _CANDIDATES = (
     ("numpy/.dylibs/*openblas*", "scipy_cblas_dgemv", ctypes.c_int32),
 )
 
-_found: dict[str, tuple[int, int] | None] = {}
+_DDOT = {"scipy_cblas_dgemv64_": "scipy_cblas_ddot64_", "scipy_cblas_dgemv": "scipy_cblas_ddot"}
+
+_found: dict[str, tuple[int, int, int] | None] = {}
 
 
 def numpy_gemv() -> tuple[int, int] | None:
     """(address of cblas_dgemv, bytes of its integer type), or None. The function is
     cblas_dgemv(order, trans, m, n, alpha, a, lda, x, incx, beta, y, incy)."""
-    if "gemv" not in _found:
-        _found["gemv"] = _probe()
-    return _found["gemv"]
+    found = numpy_blas()
+    return None if found is None else (found[0], found[2])
 
 
-def _probe() -> tuple[int, int] | None:
+def numpy_blas() -> tuple[int, int, int] | None:
+    """(address of cblas_dgemv, address of cblas_ddot, bytes of their integer type), or
+    None. numpy computes a 1-d dot product as 0.0 + cblas_ddot(n, x, incx, y, incy)."""
+    if "blas" not in _found:
+        _found["blas"] = _probe()
+    return _found["blas"]
+
+
+def _probe() -> tuple[int, int, int] | None:
     site = os.path.dirname(os.path.dirname(np.__file__))
     for pattern, symbol, int_type in _CANDIDATES:
         for path in sorted(glob.glob(os.path.join(site, pattern))):
             try:
                 lib = ctypes.CDLL(path)  # already loaded by numpy: the same handle
-                fn = getattr(lib, symbol)
+                gemv = getattr(lib, symbol)
+                ddot = getattr(lib, _DDOT[symbol])
             except (OSError, AttributeError):
                 continue
-            fn.restype = None
-            fn.argtypes = (ctypes.c_int, ctypes.c_int, int_type, int_type, ctypes.c_double,
-                           ctypes.c_void_p, int_type, ctypes.c_void_p, int_type,
-                           ctypes.c_double, ctypes.c_void_p, int_type)
-            if _agrees_with_numpy(fn):
-                return ctypes.cast(fn, ctypes.c_void_p).value, ctypes.sizeof(int_type)
+            gemv.restype = None
+            gemv.argtypes = (ctypes.c_int, ctypes.c_int, int_type, int_type, ctypes.c_double,
+                             ctypes.c_void_p, int_type, ctypes.c_void_p, int_type,
+                             ctypes.c_double, ctypes.c_void_p, int_type)
+            ddot.restype = ctypes.c_double
+            ddot.argtypes = (int_type, ctypes.c_void_p, int_type, ctypes.c_void_p, int_type)
+            if _agrees_with_numpy(gemv) and _dot_agrees_with_numpy(ddot):
+                return (ctypes.cast(gemv, ctypes.c_void_p).value,
+                        ctypes.cast(ddot, ctypes.c_void_p).value, ctypes.sizeof(int_type))
     return None
+
+
+def _dot_agrees_with_numpy(fn) -> bool:
+    rng = np.random.default_rng(20261213)
+    for n in (3, 4, 6):
+        for _ in range(100):
+            a = rng.standard_normal(n) * 10.0 ** rng.integers(-4, 5, size=n)
+            b = rng.standard_normal(n) * 10.0 ** rng.integers(-4, 5, size=n)
+            got = 0.0 + fn(n, a.ctypes.data, 1, b.ctypes.data, 1)
+            if float(a @ b) != got or float(a.dot(b)) != got:
+                return False
+    return True
 
 
 def _agrees_with_numpy(fn) -> bool:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,11 +38,29 @@ _SCALAR_INPUTS = ("delta_h", "delta_v", "sigma", "thrust")
 
 KERNEL_NAME = "vehicle"
 KERNEL_SOURCES = Path(__file__).resolve().parent / "csrc"
-# csrc/rk4.c's constants: _rhs_constants (29), the step, the form and its coefficients
-_RK4_CONSTANTS = 61
+# csrc/dynamics.c's constants: _rhs_constants (29), the step, the form and its
+# coefficients, the outputs' own
+_RK4_CONSTANTS = 68
 _RK4_STEP = slice(29, 33)  # h, h / 2, h / 6, form (0 none, 1 Paryshev, 2 Logvinovich)
 _RK4_PARYSHEV = slice(33, 53)  # conv (8), k_vx (4), k_vx2 (4), ax (4)
 _RK4_LOGVINOVICH = slice(53, 61)  # x, cy, sy, c0, c1, r0, r1, coef
+_RK4_OUTPUTS = slice(61, 68)  # Cx, rho, cavitator area, -m g, jx, jy, jz
+
+
+@dataclass
+class _Kernel:
+    """The compiled kernel of one model: its functions, the arrays they read and write,
+    and their arguments (addresses taken once)."""
+
+    rk4: Callable[..., int]
+    outputs: Callable[..., None]
+    work: np.ndarray
+    state: np.ndarray
+    out: np.ndarray
+    consts: np.ndarray
+    done: np.ndarray
+    rk4_args: tuple
+    output_args: tuple
 
 
 class VehicleModel:
@@ -101,35 +120,45 @@ class VehicleModel:
 
     def _bind_kernel(self, kernels: str) -> tuple | None:
         lib = native.library(KERNEL_NAME, KERNEL_SOURCES, kernels)
-        gemv = blas.numpy_gemv() if lib is not None else None
-        if gemv is None:
+        found = blas.numpy_blas() if lib is not None else None
+        if found is None:
             if lib is not None and kernels == "compiled":
                 raise native.KernelUnavailable(
-                    "the vehicle's compiled RK4 needs numpy's BLAS dgemv (to round the "
-                    "planing products as numpy does), which was not found")
+                    "the vehicle's compiled kernel needs numpy's BLAS dgemv and ddot (to round "
+                    "the products as numpy does), which were not found")
             return None
-        # a function object of this model's own that keeps the GIL (see the cavity's)
-        fn = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_int64,
-                               *(ctypes.c_void_p,) * 3, ctypes.c_int64,
-                               ctypes.c_void_p)(("vehicle_rk4", lib))
-        layout = lib["vehicle_rk4_layout"]
-        layout.argtypes, layout.restype = (), ctypes.c_int64
-        if layout() != _RK4_CONSTANTS:
-            raise RuntimeError("csrc/rk4.c and model.py disagree on the constants' layout")
-        work = np.zeros(13)
+        gemv, ddot, int_size = found
+        # function objects of this model's own that keep the GIL (see the cavity's)
+        p = ctypes.c_void_p
+        rk4 = ctypes.PYFUNCTYPE(ctypes.c_int, p, ctypes.c_int64, p, p, p, ctypes.c_int64,
+                                p)(("vehicle_rk4", lib))
+        outputs = ctypes.PYFUNCTYPE(None, p, p, p, p, ctypes.c_int64, p, p)(
+            ("vehicle_outputs", lib))
+        for name, want in (("vehicle_rk4_layout", _RK4_CONSTANTS),
+                           ("vehicle_outputs_size", len(OUTPUT_VECTOR))):
+            size = lib[name]
+            size.argtypes, size.restype = (), ctypes.c_int64
+            if size() != want:
+                raise RuntimeError("csrc/dynamics.c and model.py disagree on a layout")
+        ptr = native.pointer
+        work, state, out = np.zeros(13), np.zeros(13), np.zeros(len(OUTPUT_VECTOR))
         consts = np.zeros(_RK4_CONSTANTS)
         done = np.zeros(1, dtype=np.int64)
-        ptr = native.pointer
-        return (fn, work, consts, done, ptr(work), ptr(consts), ptr(self._paryshev.q),
-                gemv[0], gemv[1], ptr(done))
+        common = (ptr(consts), ptr(self._paryshev.q), gemv, int_size)
+        return _Kernel(rk4, outputs, work, state, out, consts, done,
+                       (ptr(work), *common, ptr(done)), (ptr(state), *common, ddot, ptr(out)))
 
     def _pack_kernel(self) -> None:
         """The compiled kernel's constants for the frozen coefficients (after _prepare)."""
-        consts = self._rk4[2]
-        h = self.params.dt
+        consts = self._rk4.consts
+        p = self.params
+        h = p.dt
         form = self._form
         kind = 0 if form is None else (1 if form is self._paryshev else 2)
         consts[:_RK4_STEP.stop] = (*self._rhs_constants(), h, 0.5 * h, h / 6.0, kind)
+        consts[_RK4_OUTPUTS] = (
+            forces.cavitator_drag_coefficient(p.cx0, self._controls.item(2)), p.rho,
+            self._sn, -p.mass * p.gravity, self._jx, self._jy, self._jz)
         if kind == 1:
             consts[_RK4_PARYSHEV] = (*(v for pair in form.conv for v in pair), *form.k_vx,
                                      *form.k_vx2, *form.ax)
@@ -347,8 +376,10 @@ class VehicleModel:
                 (a[1][0], a[1][1] + m, a[1][2], a[1][3]),
                 (a[2][0], a[2][1], a[2][2] + jy, a[2][3]),
                 (a[3][0], a[3][1], a[3][2], a[3][3] + jz)))
-        self._f = self._rhs()  # the kernel of these coefficients, for every step until the next
-        if self._rk4 is not None:
+        if self._rk4 is None:
+            self._f = self._rhs()  # the kernel of these coefficients, until the next
+        else:
+            self._f = None  # made when outputs() asks for it: the steps run compiled
             self._pack_kernel()
         self._prepared = True
 
@@ -445,11 +476,12 @@ class VehicleModel:
         self._out = None
         h = self.params.dt
         if self._rk4 is not None:
-            fn, work, _, done, *args = self._rk4
-            work[:] = self._y
-            status = fn(args[0], n, *args[1:5], args[5])
-            self._step += done.item(0)
-            self._y = work.copy()
+            k = self._rk4
+            k.work[:] = self._y
+            y, *rest = k.rk4_args
+            status = k.rk4(y, n, *rest)
+            self._step += k.done.item(0)
+            self._y = k.work.copy()
             if status:
                 self._blew_up(h)
             return
@@ -527,6 +559,8 @@ class VehicleModel:
         r21 = 2 * (q2 * q3 + q0 * q1)
         r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
         r = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+        if self._f is None:
+            self._f = self._rhs()
         d = self._f(vx, vy, vz, q0, q1, q2, q3, wx, wy, wz)
         sigma = self._controls.item(2)
         xc = self._xc
@@ -579,7 +613,15 @@ class VehicleModel:
     def output_vector(self) -> list[float]:
         """The scalar outputs in the order of OUTPUT_VECTOR, as floats: the same numbers as
         outputs(), without building it (the FMU's per-step path)."""
-        return self._evaluate_outputs()[0]
+        k = self._rk4
+        if k is None:
+            return self._evaluate_outputs()[0]
+        self._require_initialized()
+        if not self._prepared or self._cone:
+            self._prepare()  # as _evaluate_outputs does
+        k.state[:] = self._y
+        k.outputs(*k.output_args)
+        return k.out.tolist()
 
     def section_state(self) -> tuple[np.ndarray, int]:
         """(section_immersion, wetted_sections) for the last inputs (read-only array)."""

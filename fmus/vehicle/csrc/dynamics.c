@@ -1,11 +1,12 @@
-/* The RK4 steps of VehicleModel._integrate (fmus/vehicle/model.py), compiled.
+/* The RK4 steps and the scalar outputs of VehicleModel (fmus/vehicle/model.py), compiled.
  *
- * A transcription, operation for operation, of the Python kernel (_rhs, _integrate and the
- * planing forms' `force` in planing.py): the same IEEE operations on the same operands in
- * the same order, so that both give the same numbers bit for bit
- * (tests/fmus/vehicle/test_compiled.py). The Paryshev form's product q (z z^T) goes through
- * the BLAS function numpy's matmul calls (fmus/common/blas.py), which no C loop would
- * round alike. The Python code is the reference and documents the physics.
+ * A transcription, operation for operation, of the Python kernel (_rhs, _integrate,
+ * _evaluate_outputs and the planing forms' `force` in planing.py): the same IEEE
+ * operations on the same operands in the same order, so that both give the same numbers
+ * bit for bit (tests/fmus/vehicle/test_compiled.py). Where the Python code multiplies
+ * through numpy's matmul or dot (the Paryshev form's q (z z^T), R v, the norms), this calls
+ * the BLAS functions numpy calls (fmus/common/blas.py), which no C loop would round alike.
+ * The Python code is the reference and documents the physics.
  *
  * c: the constants of the advance (model.py _RK4_CONSTANTS gives the order); q: the
  * Paryshev form's (4, 36) coefficients, or NULL; y: the 13 states, advanced in place.
@@ -24,6 +25,8 @@ enum {
     CONV, KVX = CONV + 8, KVX2 = KVX + 4, AX = KVX2 + 4,
     /* LogvinovichForm */
     L_X = AX + 4, L_CY, L_SY, L_C0, L_C1, L_R0, L_R1, L_COEF,
+    /* the outputs' own: drag coefficient, rho, cavitator area, -m g, inertia */
+    CD, RHO, SN, CG, JX, JY, JZ,
     N_CONSTANTS
 };
 
@@ -36,12 +39,33 @@ typedef void (*gemv32_t)(int, int, int32_t, int32_t, double, const double *, int
 
 int64_t vehicle_rk4_layout(void) { return N_CONSTANTS; }
 
+typedef double (*ddot64_t)(int64_t, const double *, int64_t, const double *, int64_t);
+typedef double (*ddot32_t)(int32_t, const double *, int32_t, const double *, int32_t);
+
 typedef struct {
     const double *c;
     const double *q;
     void *gemv;
     int64_t gemv_int;
+    void *ddot;
 } kernel;
+
+/* float(a @ b) and a.dot(b) of 3-vectors, as numpy computes them */
+static double np_dot3(const kernel *k, const double *a, const double *b)
+{
+    if (k->gemv_int == 8)
+        return 0.0 + ((ddot64_t)k->ddot)(3, a, 1, b, 1);
+    return 0.0 + ((ddot32_t)k->ddot)(3, a, 1, b, 1);
+}
+
+/* r @ v for a row-major 3x3 r, as numpy's matmul computes it */
+static void np_matvec3(const kernel *k, const double *r, const double *v, double *out)
+{
+    if (k->gemv_int == 8)
+        ((gemv64_t)k->gemv)(101, 111, 3, 3, 1.0, r, 3, v, 1, 0.0, out, 1);
+    else
+        ((gemv32_t)k->gemv)(101, 111, 3, 3, 1.0, r, 3, v, 1, 0.0, out, 1);
+}
 
 /* ParyshevForm.force */
 static void paryshev(const kernel *k, double vx, double vy, double vz, double wy, double wz,
@@ -145,7 +169,7 @@ static void stage(const kernel *k, const double *y, double step, const double *p
 int vehicle_rk4(double *y, int64_t n, const double *c, const double *q, void *gemv,
                 int64_t gemv_int, int64_t *done)
 {
-    kernel k = {c, q, gemv, gemv_int};
+    kernel k = {c, q, gemv, gemv_int, 0};
     double h = c[H], h2 = c[H2], h6 = c[H6];
     double a[13], b[13], cc[13], d[13], y1[13];
     int64_t s;
@@ -175,3 +199,87 @@ int vehicle_rk4(double *y, int64_t n, const double *c, const double *q, void *ge
     *done = n;
     return 0;
 }
+
+/* _evaluate_outputs' vector (OUTPUT_VECTOR's 45 values) for the state y */
+void vehicle_outputs(const double *y, const double *c, const double *q, void *gemv,
+                     int64_t gemv_int, void *ddot, double *out)
+{
+    kernel k = {c, q, gemv, gemv_int, ddot};
+    double px = y[0], py = y[1], pz = y[2], vx = y[3], vy = y[4], vz = y[5];
+    double q0 = y[6], q1 = y[7], q2 = y[8], q3 = y[9], wx = y[10], wy = y[11], wz = y[12];
+    double r[9], d[13], v_c[3], vl[3], vc[3];
+    double xc = c[XC], m = c[M], jx = c[JX], jy = c[JY], jz = c[JZ];
+    double v_n, k_c, fcx, fcy, fcz, mcy, mcz, gx, gy, gz, thrust, speed, lim;
+    double ax, ay, az, dwx, dwy, dwz, tfx, tfy, tfz, jwx, jwy, jwz, tmx, tmy, tmz;
+    double fpx, fpy, fpz, mpx, mpy, mpz, theta, phi, psi;
+    r[0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3;
+    r[1] = 2 * (q1 * q2 - q0 * q3);
+    r[2] = 2 * (q1 * q3 + q0 * q2);
+    r[3] = 2 * (q1 * q2 + q0 * q3);
+    r[4] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3;
+    r[5] = 2 * (q2 * q3 - q0 * q1);
+    r[6] = 2 * (q1 * q3 - q0 * q2);
+    r[7] = 2 * (q2 * q3 + q0 * q1);
+    r[8] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3;
+    rhs(&k, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz, d);
+    v_c[0] = vx;
+    v_c[1] = vy + wz * xc;
+    v_c[2] = vz - wy * xc;
+    v_n = np_dot3(&k, v_c, &c[NCX]);
+    k_c = -c[CD] * 0.5 * c[RHO] * v_n * sqrt(np_dot3(&k, v_c, v_c)) * c[SN];
+    fcx = k_c * c[NCX];
+    fcy = k_c * c[NCY];
+    fcz = k_c * c[NCZ];
+    mcy = -xc * fcz;
+    mcz = xc * fcy;
+    gx = c[CG] * r[3];
+    gy = c[CG] * r[4];
+    gz = c[CG] * r[5];
+    thrust = c[CANCEL] != 0.0 ? -fcx : c[THRUST];
+    ax = d[3], ay = d[4], az = d[5], dwx = d[10], dwy = d[11], dwz = d[12];
+    tfx = m * (ax + (wy * vz - wz * vy));
+    tfy = m * (ay + (wz * vx - wx * vz));
+    tfz = m * (az + (wx * vy - wy * vx));
+    jwx = jx * wx, jwy = jy * wy, jwz = jz * wz;
+    tmx = jx * dwx + (wy * jwz - wz * jwy);
+    tmy = jy * dwy + (wz * jwx - wx * jwz);
+    tmz = jz * dwz + (wx * jwy - wy * jwx);
+    if (c[FORM] == FORM_NONE) {
+        fpx = fpy = fpz = mpx = mpy = mpz = 0.0;
+    } else {
+        fpx = tfx - gx - fcx - thrust;
+        fpy = tfy - gy - fcy;
+        fpz = tfz - gz - fcz;
+        mpx = tmx - 0.0;
+        mpy = tmy - mcy;
+        mpz = tmz - mcz;
+    }
+    speed = sqrt(np_dot3(&k, &y[3], &y[3]));
+    /* Python's min(1.0, max(-1.0, r10)) */
+    lim = r[3] > -1.0 ? r[3] : -1.0;
+    lim = lim < 1.0 ? lim : 1.0;
+    theta = asin(lim);
+    phi = atan2(-r[5], r[4]);
+    psi = atan2(-r[6], r[0]);
+    np_matvec3(&k, r, &y[3], vl);
+    np_matvec3(&k, r, v_c, vc);
+    {
+        double v[45] = {px, py, pz, vx, vy, vz, vl[0], vl[1], vl[2], wx, wy, wz,
+                        px + r[0] * xc, py + r[3] * xc, pz + r[6] * xc, vc[0], vc[1], vc[2],
+                        fcx, fcy, fcz, fpx, fpy, fpz, mpx, mpy, mpz, gx, gy, gz,
+                        tfx, tfy, tfz, tmx, tmy, tmz, phi, theta, psi,
+                        atan2(-vy, vx), 0.0, speed, thrust, -py, -vl[1]};
+        int i;
+        if (speed > 0.0) {
+            /* Python's max(-1.0, min(1.0, vz / speed)) */
+            double a = vz / speed;
+            a = a < 1.0 ? a : 1.0;
+            a = a > -1.0 ? a : -1.0;
+            v[40] = asin(a);
+        }
+        for (i = 0; i < 45; i++)
+            out[i] = v[i];
+    }
+}
+
+int64_t vehicle_outputs_size(void) { return 45; }
