@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +46,10 @@ _RK4_STEP = slice(29, 33)  # h, h / 2, h / 6, form (0 none, 1 Paryshev, 2 Logvin
 _RK4_PARYSHEV = slice(33, 53)  # conv (8), k_vx (4), k_vx2 (4), ax (4)
 _RK4_LOGVINOVICH = slice(53, 61)  # x, cy, sy, c0, c1, r0, r1, coef
 _RK4_OUTPUTS = slice(61, 68)  # Cx, rho, cavitator area, -m g, jx, jy, jz
+_PACK_CONSTANTS = struct.Struct(f"={_RK4_CONSTANTS}d")
+_NO_PARYSHEV = (0.0,) * (_RK4_PARYSHEV.stop - _RK4_PARYSHEV.start)
+_NO_LOGVINOVICH = (0.0,) * (_RK4_LOGVINOVICH.stop - _RK4_LOGVINOVICH.start)
+_NO_FORM = _NO_PARYSHEV + _NO_LOGVINOVICH
 
 
 @dataclass
@@ -149,22 +154,24 @@ class VehicleModel:
                        (ptr(work), *common, ptr(done)), (ptr(state), *common, ddot, ptr(out)))
 
     def _pack_kernel(self) -> None:
-        """The compiled kernel's constants for the frozen coefficients (after _prepare)."""
-        consts = self._rk4.consts
+        """The compiled kernel's constants for the frozen coefficients (after _prepare),
+        written with one struct.pack_into (a numpy assignment per group costs more)."""
         p = self.params
         h = p.dt
         form = self._form
-        kind = 0 if form is None else (1 if form is self._paryshev else 2)
-        consts[:_RK4_STEP.stop] = (*self._rhs_constants(), h, 0.5 * h, h / 6.0, kind)
-        consts[_RK4_OUTPUTS] = (
-            forces.cavitator_drag_coefficient(p.cx0, self._controls.item(2)), p.rho,
-            self._sn, -p.mass * p.gravity, self._jx, self._jy, self._jz)
-        if kind == 1:
-            consts[_RK4_PARYSHEV] = (*(v for pair in form.conv for v in pair), *form.k_vx,
-                                     *form.k_vx2, *form.ax)
-        elif kind == 2:
-            consts[_RK4_LOGVINOVICH] = (form.x, form.cy, form.sy, form.c0, form.c1, form.r0,
-                                        form.r1, form.coef)
+        if form is None:
+            kind, coefficients = 0.0, _NO_FORM
+        elif form is self._paryshev:
+            (c0, c1), (c2, c3), (c4, c5), (c6, c7) = form.conv
+            kind, coefficients = 1.0, (c0, c1, c2, c3, c4, c5, c6, c7, *form.k_vx,
+                                       *form.k_vx2, *form.ax, *_NO_LOGVINOVICH)
+        else:
+            kind, coefficients = 2.0, (*_NO_PARYSHEV, form.x, form.cy, form.sy, form.c0,
+                                       form.c1, form.r0, form.r1, form.coef)
+        _PACK_CONSTANTS.pack_into(
+            self._rk4.consts, 0, *self._rhs_constants(), h, 0.5 * h, h / 6.0, kind,
+            *coefficients, forces.cavitator_drag_coefficient(p.cx0, self._controls.item(2)),
+            p.rho, self._sn, -p.mass * p.gravity, self._jx, self._jy, self._jz)
 
     # ------------------------------------------------------------------ lifecycle
     def initialize(self, inputs: VehicleInputs | None = None) -> None:
@@ -406,9 +413,12 @@ class VehicleModel:
         p = self.params
         m = p.mass
         jx, jy, jz = self._jx, self._jy, self._jz
+        (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (
+            a30, a31, a32, a33) = self._minv
+        ncx, ncy, ncz = self._nc
         return (m, 1.0 / m, m * p.gravity, (jz - jy) / jx, jx - jz, jy - jx, self._xc,
-                *self._nc, self._kc, float(p.thrust_mode == "cancel_drag"), self._thrust,
-                *(a for row in self._minv for a in row))
+                ncx, ncy, ncz, self._kc, float(p.thrust_mode == "cancel_drag"), self._thrust,
+                a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33)
 
     def _rhs(self) -> Callable[..., tuple[float, ...]]:
         """dy/dt as a closure over the frozen coefficients, on Python floats.
