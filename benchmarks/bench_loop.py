@@ -7,9 +7,11 @@ Rows (a), (b), (d) and (e) of `supercav bench` (docs/performance.md):
 (a) the scenario (`depth-dqn-adrc`; `depth-adrc-constant-cavity` while VentilationDQN.fmu is
     not built) run by the master over FMI: 10 s simulated at a 1e-4 s communication step,
     wall time and real-time factor; and at the scenario's own step (1e-3 s), with the
-    largest differences of its results from the 1e-4 s run. At the finer step the step
-    multiples are scaled so that every component keeps its period in seconds (the
-    ventilation still decides every 10 ms);
+    largest differences of its results from the 1e-4 s run. At the finer step the
+    scenario's step multiples are scaled by the ratio of the steps, so that the components
+    that have one keep their period in seconds (the ventilation still decides every 10 ms);
+    the others (depth and pitch) exchange at every macro step, as the Cavity and the
+    Vehicle do;
 (b) the same system stepped in-process (benchmarks/inprocess_loop.py: the same models, the
     same order and step multiples, no FMI), at both steps: (a)/(b) is the price of FMI;
 (d) what one step of the Cavity and of the Vehicle costs: do_step over FMI (and the
@@ -298,6 +300,16 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
                      b_fine["wall"], "s", "", None, None))
     rows.append(_row("b", f"  price of FMI (a)/(b) at h = {FINE_STEP:g} s", ratio, "x",
                      "in-process wall", b_fine["wall"], ratio, "<= 1.3", ratio <= 1.3))
+    # per macro step against what real time allows (h): the FMI share alone is the floor
+    # that no model speed-up removes
+    steps = round(a_fine["sim"] / FINE_STEP)
+    budget = FINE_STEP * 1e6
+    per_b = b_fine["wall"] / steps * 1e6
+    per_fmi = (a_fine["wall"] - b_fine["wall"]) / steps * 1e6
+    rows.append(_row("b", "  per macro step: the models in-process (b)", per_b, "us",
+                     "real time allows", budget, per_b / budget))
+    rows.append(_row("b", "  per macro step: the price of FMI alone, (a) - (b)", per_fmi, "us",
+                     "real time allows", budget, per_fmi / budget))
     if runs_default:
         ratio_d = a_def["wall"] / b_def["wall"]
         rows.append(_row("b", f"same system in-process, h = {default_step:g} s: wall time",

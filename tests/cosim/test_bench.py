@@ -41,6 +41,7 @@ def test_quick_bench_prints_every_row(fmu_dir: Path, monkeypatch: pytest.MonkeyP
     assert ids == set("abcde"), out
     text = "\n".join(rows)
     for needle in ("depth-dqn-adrc", "real-time factor", "price of FMI", "Cavity do_step",
+                   "the price of FMI alone, (a) - (b)", "real time allows",
                    "Vehicle do_step", "bare FMPy", "peak resident memory",
                    "max |h = 0.001 s run - h = 0.0001 s run| of vehicle.depth"):
         assert needle in text, needle
