@@ -1,6 +1,7 @@
 """The co-simulation loop of a depth scenario: FMI against in-process, time and memory.
 
-    python benchmarks/bench_loop.py [--scenario NAME] [--fmu-dir DIR] [--quick] [--json OUT]
+    python benchmarks/bench_loop.py [--scenario NAME] [--fmu-dir DIR] [--repeat N] [--quick]
+                                    [--json OUT]
 
 Rows (a), (b), (d) and (e) of `supercav bench` (docs/performance.md):
 
@@ -20,8 +21,11 @@ Rows (a), (b), (d) and (e) of `supercav bench` (docs/performance.md):
 
 Every figure comes from a fresh child process (so that the memory peaks are each run's
 own); the runs are sequential, on a machine that may have other work: the load average is
-printed with the table. --quick runs a fraction of a second of simulated time, for a smoke
-test of the machinery (the numbers then mean little).
+printed with the table. Each measurement is made --repeat times (default 3), the FMI and
+the in-process runs taking turns; the fastest of each is the figure, the slowest is printed
+beside it, and the repeated runs must record the same numbers bit for bit. --quick runs
+a fraction of a second of simulated time, once, for a smoke test of the machinery (the
+numbers then mean little).
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ FINE_STEP = 1e-4
 STOP_TIME = 10.0
 QUICK_STOP = {FINE_STEP: 0.05, None: 0.2}  # simulated seconds in --quick
 TIMED_STOP = 1.0  # simulated seconds of the per-FMU timing run (d)
+REPEAT = 3  # runs of each measurement; a shared VM's speed varies by half from run to run
 COMPARED = ("vehicle.depth", "vehicle.attitude.theta", "cavity.cavity.length",
             "vehicle.planing.force.y")
 
@@ -230,7 +235,14 @@ def _row(id_: str, what: str, value: float, unit: str, base_name: str = "",
             "baseline_value": base, "ratio": ratio, "target": target, "ok": ok, "note": note}
 
 
-def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str, Any]:
+def measure(fmu_dir: Path, quick: bool, scenario: str | None = None,
+            repeat: int = 1) -> dict[str, Any]:
+    """The table's rows. Each timed run is made `repeat` times, the FMI and the in-process
+    runs taking turns (so that a slow spell of a shared machine hits both alike); the
+    fastest of each is reported, and the slowest beside it, and the repeated runs must give
+    the same numbers."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be 1 or more, got {repeat}")
     notes: list[str] = []
     if scenario is None:
         scenario, note = scenario_for(fmu_dir)
@@ -240,31 +252,75 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None) -> dict[str
     stop_default = QUICK_STOP[None] if quick else STOP_TIME
     timed_stop = QUICK_STOP[FINE_STEP] if quick else TIMED_STOP
     _, default_step, _ = _raw(scenario, None)
+    runs_default = default_step > FINE_STEP
     common = ["--scenario", scenario, "--fmu-dir", str(fmu_dir)]
+    runs: dict[str, list[dict[str, Any]]] = {k: [] for k in ("a_fine", "b_fine", "a_def",
+                                                             "b_def", "d_fmi", "d_inp")}
     with tempfile.TemporaryDirectory(prefix="supercav_bench_") as tmp:
-        fine_npz, default_npz = Path(tmp) / "fine.npz", Path(tmp) / "default.npz"
-        a_fine = _run_child([*common, "--mode", "fmi", "--step", repr(FINE_STEP),
-                             "--stop", repr(stop_fine), "--npz", str(fine_npz)])
-        b_fine = _run_child([*common, "--mode", "inprocess", "--step", repr(FINE_STEP),
-                             "--stop", repr(stop_fine)])
-        runs_default = default_step > FINE_STEP
+        npz: dict[str, list[Path]] = {"fine": [], "default": []}
+        for i in range(repeat):
+            npz["fine"].append(Path(tmp) / f"fine{i}.npz")
+            runs["a_fine"].append(_run_child([
+                *common, "--mode", "fmi", "--step", repr(FINE_STEP), "--stop", repr(stop_fine),
+                "--npz", str(npz["fine"][-1])]))
+            runs["b_fine"].append(_run_child([*common, "--mode", "inprocess", "--step",
+                                              repr(FINE_STEP), "--stop", repr(stop_fine)]))
+            if runs_default:
+                npz["default"].append(Path(tmp) / f"default{i}.npz")
+                runs["a_def"].append(_run_child([*common, "--mode", "fmi", "--stop",
+                                                 repr(stop_default), "--npz",
+                                                 str(npz["default"][-1])]))
+                runs["b_def"].append(_run_child([*common, "--mode", "inprocess", "--stop",
+                                                 repr(stop_default)]))
+            runs["d_fmi"].append(_run_child([*common, "--mode", "fmi-timed", "--step",
+                                             repr(FINE_STEP), "--stop", repr(timed_stop)]))
+            runs["d_inp"].append(_run_child([*common, "--mode", "inprocess-timed", "--step",
+                                             repr(FINE_STEP), "--stop", repr(timed_stop)]))
+        for files in npz.values():
+            same_results(files)
+        diff = None
         if runs_default:
-            a_def = _run_child([*common, "--mode", "fmi", "--stop", repr(stop_default),
-                                "--npz", str(default_npz)])
-            b_def = _run_child([*common, "--mode", "inprocess", "--stop", repr(stop_default)])
-            with np.load(fine_npz) as f, np.load(default_npz) as d:
+            with np.load(npz["fine"][0]) as f, np.load(npz["default"][0]) as d:
                 diff = _differences(f, d)
-        d_fmi = _run_child([*common, "--mode", "fmi-timed", "--step", repr(FINE_STEP),
-                            "--stop", repr(timed_stop)])
-        d_inp = _run_child([*common, "--mode", "inprocess-timed", "--step", repr(FINE_STEP),
-                            "--stop", repr(timed_stop)])
-    rows = build_rows(scenario, default_step, a_fine, b_fine, a_def if runs_default else None,
-                      b_def if runs_default else None, diff if runs_default else None, d_fmi,
-                      d_inp)
+    rows = build_rows(scenario, default_step, fastest(runs["a_fine"]),
+                      fastest(runs["b_fine"]),
+                      fastest(runs["a_def"]) if runs_default else None,
+                      fastest(runs["b_def"]) if runs_default else None, diff,
+                      fastest_calls(runs["d_fmi"]), fastest_calls(runs["d_inp"]))
     from cosim.bench import machine
 
     return {"benchmark": "loop", "scenario": scenario, "rows": rows, "notes": notes,
-            "machine": machine(), "quick": quick}
+            "machine": machine(), "quick": quick, "repeat": repeat}
+
+
+def fastest(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run of least wall time, with the slowest's wall time, the number of runs and the
+    largest peak memory of them all."""
+    best = dict(min(runs, key=lambda r: r["wall"]))
+    best["slowest"] = max(r["wall"] for r in runs)
+    best["runs"] = len(runs)
+    best["rss_mb"] = max(r["rss_mb"] for r in runs)
+    return best
+
+
+def fastest_calls(runs: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """Per component and per figure (set, step, get, ...), the least over the runs."""
+    return {comp: {key: min(r[comp][key] for r in runs) for key in runs[0][comp]}
+            for comp in runs[0]}
+
+
+def same_results(files: list[Path]) -> None:
+    """Repeated runs of one command must record the same numbers, bit for bit."""
+    if len(files) < 2:
+        return
+    with np.load(files[0]) as first:
+        ref = {k: first[k] for k in first.files}
+    for other in files[1:]:
+        with np.load(other) as f:
+            for key, value in ref.items():
+                if not np.array_equal(f[key], value, equal_nan=True):
+                    raise RuntimeError(f"repeated runs differ in {key}: the run is not "
+                                       "reproducible")
 
 
 def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
@@ -283,6 +339,7 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
                      None, ">= 1 (aim 2)", rtf >= 1.0))
     rows.append(_row("a", "  CPU time of that run (the machine may be shared)", a_fine["cpu"],
                      "s"))
+    rows.extend(_slowest("a", a_fine))
     if runs_default:
         rtf_d = a_def["sim"] / a_def["wall"]
         rows.append(_row("a", f"{scenario}, {a_def['sim']:g} s at h = {default_step:g} s "
@@ -292,12 +349,14 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
         rows.append(_row("a", f"  real-time factor at h = {default_step:g} s", rtf_d, "x", "",
                          None, None, ">= 1 (aim 2)", rtf_d >= 1.0))
         rows.append(_row("a", "  CPU time of that run", a_def["cpu"], "s"))
+        rows.extend(_slowest("a", a_def))
         for name, (value, unit) in diff.items():
             rows.append(_row("a", f"  max |h = {default_step:g} s run - h = {FINE_STEP:g} s "
                              f"run| of {name}", value, unit))
     ratio = a_fine["wall"] / b_fine["wall"]
     rows.append(_row("b", f"same system in-process, h = {FINE_STEP:g} s: wall time",
                      b_fine["wall"], "s", "", None, None))
+    rows.extend(_slowest("b", b_fine))
     rows.append(_row("b", f"  price of FMI (a)/(b) at h = {FINE_STEP:g} s", ratio, "x",
                      "in-process wall", b_fine["wall"], ratio, "<= 1.3", ratio <= 1.3))
     # per macro step against what real time allows (h): the FMI share alone is the floor
@@ -314,6 +373,7 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
         ratio_d = a_def["wall"] / b_def["wall"]
         rows.append(_row("b", f"same system in-process, h = {default_step:g} s: wall time",
                          b_def["wall"], "s", "", None, None))
+        rows.extend(_slowest("b", b_def))
         rows.append(_row("b", f"  price of FMI (a)/(b) at h = {default_step:g} s", ratio_d,
                          "x", "in-process wall", b_def["wall"], ratio_d, "<= 1.3",
                          ratio_d <= 1.3))
@@ -335,6 +395,14 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
     return rows
 
 
+def _slowest(id_: str, run: dict[str, Any]) -> list[dict[str, Any]]:
+    """The spread of repeated runs, against the fastest (the figure reported)."""
+    if run.get("runs", 1) < 2:
+        return []
+    return [_row(id_, f"  slowest of the {run['runs']} runs (the fastest is the figure)",
+                 run["slowest"], "s", "fastest", run["wall"], run["slowest"] / run["wall"])]
+
+
 def _differences(fine: Any, default: Any) -> dict[str, tuple[float, str]]:
     """Largest differences at the sample times common to both runs."""
     tf, td = fine["time"], default["time"]
@@ -353,6 +421,8 @@ def main(argv: list[str] | None = None) -> int:
                    "are built, else depth-adrc-constant-cavity")
     p.add_argument("--fmu-dir", default=None, help="default $SUPERCAV_FMU_DIR or build/fmus")
     p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
+    p.add_argument("--repeat", type=int, default=None, help="runs of each timed measurement, "
+                   f"the fastest reported (default {REPEAT}, 1 with --quick)")
     p.add_argument("--json", metavar="OUT", help="also write the report as JSON")
     p.add_argument("--child", metavar="OUT", help=argparse.SUPPRESS)
     p.add_argument("--mode", help=argparse.SUPPRESS)
@@ -376,7 +446,8 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"unknown mode {args.mode}")
         Path(args.child).write_text(json.dumps(out))
         _exit_now()
-    report = measure(fmu_dir, args.quick, args.scenario)
+    repeat = args.repeat if args.repeat is not None else (1 if args.quick else REPEAT)
+    report = measure(fmu_dir, args.quick, args.scenario, repeat)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
     else:

@@ -55,8 +55,11 @@ def benchmarks_dir() -> Path:
     return folder
 
 
-def run_benchmarks(names: list[str], quick: bool) -> int:
-    """Run the named benchmarks (default: the table's) and print one table; exit status."""
+def run_benchmarks(names: list[str], quick: bool, repeat: int | None = None) -> int:
+    """Run the named benchmarks (default: the table's) and print one table; exit status.
+    `repeat`: runs of each timed measurement of `loop` (its default when None)."""
+    if repeat is not None and repeat < 1:
+        raise ValueError(f"--repeat must be 1 or more, got {repeat}")
     folder = benchmarks_dir()
     chosen = list(dict.fromkeys(names)) or list(DEFAULT)
     known = {**TABLE_SCRIPTS, **OTHER_SCRIPTS}
@@ -77,7 +80,8 @@ def run_benchmarks(names: list[str], quick: bool) -> int:
         if name in TABLE_SCRIPTS:
             with tempfile.TemporaryDirectory(prefix="supercav_bench_") as tmp:
                 out = Path(tmp) / "report.json"
-                ok, log = _run(script, [*args, *(["--quick"] if quick else []),
+                extra = ["--repeat", str(repeat)] if repeat is not None and name == "loop" else []
+                ok, log = _run(script, [*args, *(["--quick"] if quick else []), *extra,
                                         "--json", str(out)])
                 if ok and out.is_file():
                     reports.append(json.loads(out.read_text()))

@@ -245,7 +245,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
-    return run_benchmarks(args.names, quick=args.quick)
+    return run_benchmarks(args.names, quick=args.quick, repeat=args.repeat)
 
 
 # ------------------------------------------------------------------------------ parser
@@ -336,6 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="run the benchmarks and print their table")
     p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
     p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
+    p.add_argument("--repeat", type=int, metavar="N", help="runs of each timed measurement "
+                   "of the loop, the fastest reported (default 3, 1 with --quick)")
     p.set_defaults(func=_cmd_bench)
     return parser
 

@@ -342,14 +342,17 @@ def ecos_unavailable_reason() -> str | None:
     """Why `run_in_ecos` cannot work here, or None."""
     if not sys.platform.startswith("linux"):
         return "the ecos cross-tool run is set up for Linux only"
-    try:
-        import ecospy  # noqa: F401
-    except ImportError:
-        return "ecospy is not installed (pip install ecospy==0.7.2)"
+    # TBB first: without it, importing ecospy itself fails (its library is loaded on import)
     try:
         ctypes.CDLL("libtbb.so.12")
     except OSError:
         return "ecos needs Intel TBB: apt-get install -y libtbb12"
+    try:
+        import ecospy  # noqa: F401
+    except ImportError:
+        return "ecospy is not installed (pip install ecospy==0.7.2)"
+    except OSError as err:
+        return f"ecospy's library does not load: {err}"
     if libpython_path() is None:
         return "this Python has no shared libpython for a non-Python host to preload"
     return None

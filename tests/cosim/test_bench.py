@@ -104,3 +104,41 @@ def test_benchmark_scripts_import_from_anywhere(monkeypatch: pytest.MonkeyPatch,
     proc = subprocess.run([sys.executable, str(BENCHMARKS / "bench_loop.py"), "--help"],
                           capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.startswith("usage: ")
+
+
+@pytest.fixture
+def bench_loop(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    import bench_loop
+
+    return bench_loop
+
+
+def test_repeated_runs_report_the_fastest_and_the_spread(bench_loop) -> None:
+    runs = [{"wall": 3.0, "cpu": 3.0, "rss_mb": 100.0, "sim": 1.0},
+            {"wall": 2.0, "cpu": 2.1, "rss_mb": 98.0, "sim": 1.0},
+            {"wall": 4.0, "cpu": 3.9, "rss_mb": 99.0, "sim": 1.0}]
+    best = bench_loop.fastest(runs)
+    assert (best["wall"], best["cpu"], best["slowest"], best["runs"]) == (2.0, 2.1, 4.0, 3)
+    assert best["rss_mb"] == 100.0  # the memory figure is the worst run's
+    [row] = bench_loop._slowest("a", best)
+    assert row["value"] == 4.0 and row["ratio"] == 2.0 and "slowest of the 3 runs" in row["what"]
+    assert bench_loop._slowest("a", bench_loop.fastest(runs[:1])) == []
+    calls = [{"cavity": {"set": 2.0, "step": 9.0}}, {"cavity": {"set": 3.0, "step": 7.0}}]
+    assert bench_loop.fastest_calls(calls) == {"cavity": {"set": 2.0, "step": 7.0}}
+
+
+def test_repeated_runs_must_record_the_same_numbers(bench_loop, tmp_path: Path) -> None:
+    files = [tmp_path / f"run{i}.npz" for i in range(3)]
+    depth = np.array([0.0, 1.0, np.nan])
+    for f in files[:2]:
+        np.savez(f, time=np.arange(3.0), depth=depth)
+    bench_loop.same_results(files[:2])  # nan where both have nan is the same
+    np.savez(files[2], time=np.arange(3.0), depth=np.nextafter(depth, 2.0))
+    with pytest.raises(RuntimeError, match="repeated runs differ in depth"):
+        bench_loop.same_results(files)
+
+
+def test_bench_refuses_no_runs(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["bench", "--repeat", "0"]) == 1
+    assert "--repeat must be 1 or more" in capsys.readouterr().err

@@ -299,3 +299,28 @@ def test_fmutool_check_reports_a_broken_description(tmp_path: Path) -> None:
                          '<ScalarVariable name="y" valueReference="0" causality="output">'
                          '<Real/></ScalarVariable></ModelVariables></fmiModelDescription>')
     assert fmutool_check(bad) != []
+
+
+def test_ecos_without_tbb_is_a_reason_not_a_crash(monkeypatch: pytest.MonkeyPatch) -> None:
+    import builtins
+
+    import cosim.crosstool as crosstool
+
+    def no_library(name: str, *args: object, **kwargs: object) -> object:
+        raise OSError(f"{name}: cannot open shared object file")
+
+    monkeypatch.setattr(crosstool.ctypes, "CDLL", no_library)
+    assert crosstool.ecos_unavailable_reason() == (
+        "ecos needs Intel TBB: apt-get install -y libtbb12")
+
+    real_import = builtins.__import__
+
+    def ecospy_fails(name: str, *args: object, **kwargs: object) -> object:
+        if name == "ecospy":
+            raise OSError("libfoo.so: cannot open shared object file")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(crosstool.ctypes, "CDLL", lambda *a, **k: None)
+    monkeypatch.setattr(builtins, "__import__", ecospy_fails)
+    reason = crosstool.ecos_unavailable_reason()
+    assert reason is not None and "does not load: libfoo.so" in reason

@@ -14,8 +14,14 @@
  * *done the steps completed.
  */
 
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
+
+#if !defined(FLT_EVAL_METHOD) || FLT_EVAL_METHOD != 0
+/* Excess precision (x87) would round differently from Python floats: build no library. */
+#error "vehicle kernels need FLT_EVAL_METHOD == 0 (IEEE double arithmetic)"
+#endif
 
 enum {
     M, IM, MG, CJX, CJY, CJZ, XC, NCX, NCY, NCZ, KC, CANCEL, THRUST,
