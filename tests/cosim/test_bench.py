@@ -32,7 +32,8 @@ def inprocess_loop(monkeypatch: pytest.MonkeyPatch):
 def test_quick_bench_prints_every_row(fmu_dir: Path, monkeypatch: pytest.MonkeyPatch,
                                       capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setenv("SUPERCAV_FMU_DIR", str(fmu_dir))
-    status = cli.main(["bench", "--quick"])
+    # two runs of each: the repeated runs must agree bit for bit, and the spread is printed
+    status = cli.main(["bench", "--quick", "--repeat", "2"])
     out = capsys.readouterr().out
     assert status == 0, out
     assert out.startswith("machine: ")
@@ -42,6 +43,7 @@ def test_quick_bench_prints_every_row(fmu_dir: Path, monkeypatch: pytest.MonkeyP
     text = "\n".join(rows)
     for needle in ("depth-dqn-adrc", "real-time factor", "price of FMI", "Cavity do_step",
                    "the price of FMI alone, (a) - (b)", "real time allows",
+                   "slowest of the 2 runs",
                    "Vehicle do_step", "bare FMPy", "peak resident memory",
                    "max |h = 0.001 s run - h = 0.0001 s run| of vehicle.depth"):
         assert needle in text, needle

@@ -93,6 +93,7 @@ def test_dry_flight() -> None:
     assert _run(ref, fast, 100, 1e-3, touch=0.0) == 0
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the point
 def test_a_run_that_goes_unstable_fails_alike() -> None:
     # past 0.2 s these inputs (a wall swinging at 6 Hz whatever the body does) throw the
     # vehicle about until the integration overflows
@@ -116,6 +117,7 @@ def test_a_run_that_goes_unstable_fails_alike() -> None:
     assert "blew up at t = 0.2694 s" in failures[0]
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the point
 def test_blow_up_is_reported_alike() -> None:
     ref, fast = _pair()
     messages = []
