@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ..common.errors import ModelInputError, ModelValidityError
+from ..common.state_copy import CopiedByState
 from . import compiled, steady
 from . import store as st
 from .gas import GasLaw
@@ -52,10 +53,10 @@ _RUN_LONGS = ("k_next", "n_steps", "step", "lo", "n_open", "has_marker", "frozen
               "every", "max_slices", "s_ref_is_cavity", "twin_vortex", "regime", "gas_done")
 _RUN_INPUTS = slice(0, 16)  # x0 .. inj
 _RUN_STATE = slice(31, 42)  # path .. x_closure
-_RUN_DONE, _RUN_NEED_ROOM, _RUN_BAD_VOLUME, _RUN_BAD_PRESSURE = range(4)
+_RUN_DONE, _RUN_NEED_ROOM, _RUN_BAD_VOLUME, _RUN_BAD_PRESSURE, _RUN_BAD_LAYOUT = range(5)
 
 
-class CavityModel:
+class CavityModel(CopiedByState):
     """Unsteady cavity around a moving cavitator; plain numpy, no FMI.
 
     Call `initialize(inputs)` once, then `advance(duration, inputs)` with the inputs held
@@ -292,6 +293,9 @@ class CavityModel:
             sto.make_room()
             ints[3] = sto.lo
             status = fn(*args)
+        if status == _RUN_BAD_LAYOUT:  # nothing was changed
+            raise RuntimeError(f"slice store indices out of range (lo {sto.lo}, open "
+                               f"{sto.n_open}, marker {sto.has_marker}, capacity {sto.cap})")
         step, lo, n_open, has_marker = ints[2:6].tolist()
         dt = self.params.dt
         if status == _RUN_BAD_VOLUME:

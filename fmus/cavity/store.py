@@ -99,7 +99,8 @@ class SliceStore:
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelInputError(f"cavity state is incomplete or malformed ({exc!r})") from exc
         n = n_open + has_marker
-        if (birth.shape != (N_BIRTH, n) or live.shape != (N_STATE, n) or n_open < 0
+        if (has_marker not in (0, 1) or birth.shape != (N_BIRTH, n)
+                or live.shape != (N_STATE, n) or n_open < 0
                 or n_open > self.max_slices or not 1 <= lo <= self.cap - n):
             raise ModelInputError(
                 f"cavity state does not fit this model (slices {n}, lo {lo}, capacity {self.cap})"

@@ -38,6 +38,7 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast
 _SUFFIX = ".dll" if sys.platform == "win32" else ".so"
 
 _loaded: dict[tuple[str, str], ctypes.CDLL | None] = {}
+COMPILE_TIMEOUT = 300.0  # s: a compiler that hangs must not hang a model's constructor
 _reasons: dict[str, str] = {}
 
 
@@ -80,7 +81,10 @@ def compile_library(sources: list[Path], target: Path) -> None:
     os.close(fd)
     try:
         cmd = [cc, *CFLAGS, "-o", tmp, *(str(s) for s in sources), "-lm"]
-        done = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            raise KernelUnavailable(f"{' '.join(cmd)} took over {COMPILE_TIMEOUT:g} s") from None
         if done.returncode != 0:
             raise KernelUnavailable(f"{' '.join(cmd)} failed:\n{done.stderr.strip()}")
         os.replace(tmp, target)
@@ -94,7 +98,13 @@ def cache_dir() -> Path:
     if base:
         return Path(base)
     xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "supercav" / "kernels"
+    if xdg:
+        return Path(xdg) / "supercav" / "kernels"
+    try:
+        home = Path.home()
+    except RuntimeError:  # no HOME and no passwd entry (some containers)
+        home = Path(tempfile.gettempdir())
+    return home / ".cache" / "supercav" / "kernels"
 
 
 def load(name: str, source_dir: Path) -> ctypes.CDLL | None:
@@ -108,6 +118,8 @@ def load(name: str, source_dir: Path) -> ctypes.CDLL | None:
     if key not in _loaded:
         _loaded[key] = _find_or_build(name, source_dir)
     lib = _loaded[key]
+    if lib is not None:
+        _reasons.pop(name, None)  # an earlier refusal no longer holds
     if lib is None and selected == "compiled":
         raise KernelUnavailable(f"compiled kernels '{name}' unavailable: {_reasons.get(name)}")
     return lib
@@ -129,6 +141,20 @@ def library(name: str, source_dir: Path, kernels: str = "auto") -> ctypes.CDLL |
         raise KernelUnavailable(f"the compiled kernels '{name}' are unavailable: "
                                 f"{reason(name)}")
     return lib
+
+
+def refuse(name: str, why: str, kernels: str) -> None:
+    """A model's own check turned the loaded library down: the numpy code runs (the
+    reason kept for `reason(name)`), or KernelUnavailable when compiled code is required."""
+    _reasons[name] = why
+    if required(kernels):
+        raise KernelUnavailable(f"the compiled kernels '{name}' are refused: {why}")
+
+
+def required(kernels: str) -> bool:
+    """Whether a model asking for `kernels` must run compiled code (the argument, or
+    SUPERCAV_KERNELS=compiled when the argument is "auto")."""
+    return kernels == "compiled" or (kernels == "auto" and mode() == "compiled")
 
 
 def pointer(array) -> int:

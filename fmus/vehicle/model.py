@@ -27,6 +27,7 @@ import numpy as np
 
 from ..common import blas, native
 from ..common.errors import ModelInputError, ModelValidityError
+from ..common.state_copy import CopiedByState
 from . import forces
 from . import planing as pl
 from .attitude import quat_from_euler
@@ -68,7 +69,7 @@ class _Kernel:
     output_args: tuple
 
 
-class VehicleModel:
+class VehicleModel(CopiedByState):
     """Vehicle dynamics; see the module docstring. Call initialize() before advance()."""
 
     def __init__(self, params: VehicleParams | None = None, kernels: str = "auto") -> None:
@@ -127,7 +128,7 @@ class VehicleModel:
         lib = native.library(KERNEL_NAME, KERNEL_SOURCES, kernels)
         found = blas.numpy_blas() if lib is not None else None
         if found is None:
-            if lib is not None and kernels == "compiled":
+            if lib is not None and native.required(kernels):
                 raise native.KernelUnavailable(
                     "the vehicle's compiled kernel needs numpy's BLAS dgemv and ddot (to round "
                     "the products as numpy does), which were not found")

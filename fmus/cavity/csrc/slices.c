@@ -12,11 +12,18 @@
  *
  * Returns RUN_DONE, or stops before step k (n[K_NEXT]) with RUN_NEED_ROOM (Python makes
  * room in the store and calls again from there), RUN_BAD_VOLUME or RUN_BAD_PRESSURE
- * (Python raises ModelValidityError with n[STEP]).
+ * (Python raises ModelValidityError with n[STEP]); RUN_BAD_LAYOUT, before anything is
+ * touched, when the store's indices would run outside its capacity.
  */
 
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
+
+#if !defined(FLT_EVAL_METHOD) || FLT_EVAL_METHOD != 0
+/* Excess precision (x87) would round differently from numpy: build no library at all. */
+#error "cavity kernels need FLT_EVAL_METHOD == 0 (IEEE double arithmetic)"
+#endif
 
 enum { TB, X, Y, Z, P, V, PINF, PKD, VOD, FY, FZ, CX };  /* birth rows */
 enum { S, D, W, HY, HZ, UYD, UZD };                      /* state rows */
@@ -41,7 +48,8 @@ enum {
     N_LONGS
 };
 
-enum { RUN_DONE = 0, RUN_NEED_ROOM = 1, RUN_BAD_VOLUME = 2, RUN_BAD_PRESSURE = 3 };
+enum { RUN_DONE = 0, RUN_NEED_ROOM = 1, RUN_BAD_VOLUME = 2, RUN_BAD_PRESSURE = 3,
+       RUN_BAD_LAYOUT = 4 };
 
 int64_t cavity_run_layout(int64_t which) { return which == 0 ? N_DOUBLES : N_LONGS; }
 
@@ -136,6 +144,11 @@ int cavity_run(double *birth, double *state, int64_t cap, double *tmp_a, double 
     int status = RUN_DONE;
     int64_t k;
 
+    /* No index below may leave the store: refuse a layout the Python side should never
+     * hand over, rather than write past the arrays. */
+    if (lo < 1 || n_open < 0 || n_open > max_slices || (has_marker != 0 && has_marker != 1)
+            || lo + n_open + has_marker > cap || max_slices + 2 > cap)
+        return RUN_BAD_LAYOUT;
     for (k = n[K_NEXT]; k < n_steps; k++) {
         int64_t hi, i, j, m;
         double pkd_pc, shed;

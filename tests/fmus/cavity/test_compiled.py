@@ -1,7 +1,7 @@
 """The compiled slice loop (csrc/slices.c) against the numpy reference: equal bit for bit.
 
 Each case runs two CavityModels, one per code path, through the same inputs and compares
-every state array and scalar after every advance with np.array_equal (no tolerance)."""
+every state array and scalar after every advance bit for bit (no tolerance)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import pytest
 from fmus.cavity import compiled
 from fmus.cavity.model import CavityInputs, CavityModel, CavityParams
 from fmus.common import native
-from fmus.common.errors import ModelValidityError
+from fmus.common.errors import ModelInputError, ModelValidityError
 
+from ..bits import assert_bits_equal
 from .helpers import inputs
 
 pytestmark = pytest.mark.skipif(
@@ -31,7 +32,7 @@ def _assert_same(ref: CavityModel, fast: CavityModel, where: str) -> None:
     a, b = ref.get_state(), fast.get_state()
     assert a.keys() == b.keys()
     for key in a:
-        assert np.array_equal(a[key], b[key], equal_nan=True), f"{key} differs {where}"
+        assert_bits_equal(a[key], b[key], f"in {key} {where}")
     assert ref.regime == fast.regime, where
 
 
@@ -147,3 +148,45 @@ def test_numpy_choice_is_honoured_and_a_bad_choice_named() -> None:
     assert CavityModel(kernels="numpy").kernels == "numpy"
     with pytest.raises(ValueError, match="kernels"):
         CavityModel(kernels="fortran")
+
+
+@pytest.mark.parametrize("marker", [-1, 2])
+def test_a_state_with_a_bad_marker_is_refused_on_both_paths(marker: int) -> None:
+    # n = n_open + marker must be the stored slices: a marker of -1 with one slice more
+    # would once have sent the compiled loop past the end of the store
+    ref, fast = _pair()
+    sched = _trajectory(20, 1e-3, mdot=lambda t: 0.05)
+    _run_both(ref, fast, sched, sched[0][1])
+    for model in (ref, fast):
+        state = model.get_state()
+        lo, n_open, has_marker = state["slices.index"].tolist()
+        n = n_open + has_marker
+        state["slices.index"] = np.array([lo, n - marker, marker], dtype=np.int64)
+        with pytest.raises(ModelInputError, match="cavity state does not fit"):
+            model.set_state(state)
+    for duration, inp in sched[:3]:  # both still run, on their old state
+        ref.advance(duration, inp)
+        fast.advance(duration, inp)
+    _assert_same(ref, fast, "after the refused states")
+
+
+def test_the_compiled_loop_refuses_indices_outside_the_store() -> None:
+    _, fast = _pair()
+    sched = _trajectory(5, 1e-3, mdot=lambda t: 0.05)
+    fast.initialize(sched[0][1])
+    store = fast._store
+    before = store.state.copy()
+    store.lo = store.cap - 1  # as if the store's bookkeeping had gone wrong
+    with pytest.raises(RuntimeError, match="slice store indices out of range"):
+        fast.advance(*sched[1])
+    assert np.array_equal(store.state, before, equal_nan=True)  # nothing was written
+
+
+def test_the_kernels_are_refused_where_numpy_maximum_breaks_ties_otherwise(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    assert compiled.numpy_maximum_rule_holds()  # here, slices.c's np_maximum is numpy's
+    monkeypatch.setattr(compiled, "numpy_maximum_rule_holds", lambda: False)
+    assert CavityModel().kernels == "numpy"
+    assert "np.maximum" in native.reason(compiled.NAME)
+    with pytest.raises(native.KernelUnavailable, match="np.maximum"):
+        CavityModel(kernels="compiled")

@@ -25,6 +25,8 @@ from fmus.cavity.stations import (
 from fmus.common import native
 from fmus.common.errors import ModelValidityError
 
+from ..bits import assert_bits_equal
+
 LIB = compiled.library()
 
 pytestmark = pytest.mark.skipif(
@@ -32,13 +34,7 @@ pytestmark = pytest.mark.skipif(
 
 
 def _assert_identical(ref: np.ndarray, fast: np.ndarray, where: str) -> None:
-    assert ref.shape == fast.shape, where
-    nan = np.isnan(ref)
-    assert np.array_equal(nan, np.isnan(fast)), f"NaN pattern differs {where}"
-    # the bits, so that a zero of the other sign counts as a difference too
-    assert np.array_equal(ref[~nan].view(np.uint64), fast[~nan].view(np.uint64)), \
-        f"values differ {where}: max |diff| {np.max(np.abs(ref[~nan] - fast[~nan]))}"
-    assert np.array_equal(ref, fast, equal_nan=True), where
+    assert_bits_equal(ref, fast, where)
 
 
 def _compare(store: st.SliceStore, params: CavityParams, u: tuple[float, ...],

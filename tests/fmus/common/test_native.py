@@ -85,3 +85,43 @@ def test_bad_mode_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(native.MODE_ENV, "fortran")
     with pytest.raises(ValueError, match="SUPERCAV_KERNELS"):
         native.mode()
+
+
+@pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
+def test_a_reason_is_forgotten_once_the_library_loads(
+        sources: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(native, "_reasons", {})
+    monkeypatch.setenv(native.MODE_ENV, "numpy")
+    assert native.load("demo", sources) is None and native.reason("demo")
+    monkeypatch.setenv(native.MODE_ENV, "auto")
+    assert native.load("demo", sources) is not None
+    assert native.reason("demo") is None
+
+
+def test_the_environment_can_require_compiled_code(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(native.MODE_ENV, raising=False)
+    assert native.required("compiled") and not native.required("auto")
+    monkeypatch.setenv(native.MODE_ENV, "compiled")
+    assert native.required("auto") and not native.required("numpy")
+
+
+def test_a_hanging_compiler_is_given_up(sources: Path, tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    slow = tmp_path / "slow-cc"
+    slow.write_text("#!/bin/sh\nexec sleep 30\n")
+    slow.chmod(0o755)
+    monkeypatch.setenv("CC", str(slow))
+    monkeypatch.setattr(native, "COMPILE_TIMEOUT", 0.5)
+    assert native.load("demo", sources) is None
+    assert "took over 0.5 s" in native.reason("demo")
+
+
+def test_cache_without_a_home(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(native.CACHE_ENV, raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+
+    def no_home() -> Path:
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    assert native.cache_dir().parts[-3:] == (".cache", "supercav", "kernels")

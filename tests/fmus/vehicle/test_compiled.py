@@ -16,6 +16,8 @@ from fmus.common.errors import ModelValidityError
 from fmus.vehicle.model import KERNEL_NAME, KERNEL_SOURCES, VehicleModel
 from fmus.vehicle.params import VehicleInputs, VehicleParams
 
+from ..bits import assert_bits_equal
+
 pytestmark = pytest.mark.skipif(
     native.library(KERNEL_NAME, KERNEL_SOURCES) is None or blas.numpy_gemv() is None,
     reason=f"compiled vehicle kernel unavailable: {native.reason(KERNEL_NAME)}")
@@ -47,13 +49,11 @@ def _inputs(model: VehicleModel, t: float, touch: float = 0.008,
 def _assert_same(ref: VehicleModel, fast: VehicleModel, where: str) -> None:
     a, b = ref.get_state(), fast.get_state()
     for key in a:
-        assert np.array_equal(a[key], b[key]), f"state {key} differs {where}"
-    assert np.array_equal(ref.output_vector(), fast.output_vector(), equal_nan=True), (
-        f"outputs differ {where}")
+        assert_bits_equal(a[key], b[key], f"in state {key} {where}")
+    assert_bits_equal(ref.output_vector(), fast.output_vector(), f"in the outputs {where}")
     oa, ob = ref.outputs(), fast.outputs()
     for key in oa:
-        assert np.array_equal(np.asarray(oa[key]), np.asarray(ob[key]), equal_nan=True), (
-            f"{key} {where}")
+        assert_bits_equal(oa[key], ob[key], f"in {key} {where}")
 
 
 def _run(ref: VehicleModel, fast: VehicleModel, n: int, h: float, **kw: object) -> int:
@@ -131,3 +131,13 @@ def test_blow_up_is_reported_alike() -> None:
         messages.append(str(err.value))
     assert messages[0] == messages[1]
     _assert_same(ref, fast, "after the blow-up")
+
+
+def test_without_numpy_blas_the_environment_can_refuse(monkeypatch: pytest.MonkeyPatch) -> None:
+    import fmus.vehicle.model as vm
+
+    monkeypatch.setattr(vm.blas, "numpy_blas", lambda: None)
+    assert VehicleModel(VehicleParams()).kernels == "numpy"  # auto: the Python kernel
+    monkeypatch.setenv(native.MODE_ENV, "compiled")
+    with pytest.raises(native.KernelUnavailable, match="numpy's BLAS"):
+        VehicleModel(VehicleParams())
