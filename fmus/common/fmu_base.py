@@ -87,6 +87,9 @@ def _real_index(vrs: list[int]) -> slice | np.ndarray:
     return np.array(vrs, dtype=np.intp)
 
 
+UNREADABLE_STATE = "__unreadable__"
+
+
 def encode_state(obj: Any) -> Any:
     """Make a model state JSON-able without losing a bit (arrays as base64 bytes)."""
     if isinstance(obj, np.ndarray):
@@ -469,6 +472,26 @@ class SupercavSlave(Fmi2Slave):
                 "model": encode_state(self.get_model_state())}
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        # All or nothing: a state that does not fit (a corrupt or foreign blob) leaves the
+        # instance as it was. No exception may leave here: pythonfmu 0.7.0 answers one by
+        # releasing the instance and reporting fmi2Fatal, and then releases it again when
+        # the importer frees it (a crash). The refusal is logged as an error, and the
+        # instance fails its next call, since its importer believes the state was set.
+        before = (self.real.copy(), dict(self.other), self._failure, self._init_dirty,
+                  self._mode, self.model)
+        try:
+            self._restore_fmu_state(state)
+        except Exception as err:
+            (real, self.other, self._failure, self._init_dirty, self._mode,
+             self.model) = before
+            self.real[:] = real
+            self._fail(f"fmi2SetFMUstate refused a state that does not fit this FMU "
+                       f"({err}); the instance kept its own state and stops here")
+
+    def _restore_fmu_state(self, state: dict[str, Any]) -> None:
+        if UNREADABLE_STATE in state:
+            raise ModelInputError(state[UNREADABLE_STATE])
+
         def restore_values() -> None:
             self.real[:] = decode_state(state["real"])
             self.other = {int(k): v for k, v in state["other"].items()}
@@ -495,7 +518,13 @@ class SupercavSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
-        return json.loads(state.decode("utf-8"))
+        # bytes this FMU did not write become a state that _set_fmu_state refuses with the
+        # reason (raising here would be fatal, see _set_fmu_state)
+        try:
+            return json.loads(state.decode("utf-8"))
+        except ValueError as err:  # UnicodeDecodeError and JSONDecodeError among them
+            return {UNREADABLE_STATE: f"the serialized FMU state is not one this FMU wrote "
+                                      f"({err})"}
 
     # -------------------------------------------------------------- description
     def _read_build_stamp(self) -> dict[str, Any]:

@@ -148,3 +148,55 @@ def test_uarray_pin_imports_nothing():
             "pin_uarray_error()\n"
             "print(any('uarray' in m for m in sys.modules))")
     assert _probe(code) == "False"
+
+
+def test_a_state_that_does_not_fit_is_refused_and_changes_nothing(fmu_dir):
+    import json
+
+    import numpy as np
+
+    from fmus.common.fmu_base import decode_state, encode_state
+
+    s = open_slave(fmu_dir / "Cavity.fmu", instance_name="cavity")
+    try:
+        initialize(s)
+        for k in range(5):
+            s.fmu.doStep(1e-3 * k, 1e-3)
+        names = ("cavity.length", "cavity.pressure", "cavity.gas_mass")
+        before = [s.get(n) for n in names]
+        saved = s.fmu.getFMUstate()
+        state = json.loads(bytes(s.fmu.serializeFMUstate(saved)).decode())
+        lo, n_open, marker = decode_state(state["model"]["slices.index"]).tolist()
+        # one slice more counted open and a marker of -1: the shapes still add up
+        state["model"]["slices.index"] = encode_state(
+            np.array([lo, n_open + marker + 1, -1], dtype=np.int64))
+        state["real"] = encode_state(np.zeros_like(decode_state(state["real"])))
+        bad = s.fmu.deSerializeFMUstate(json.dumps(state).encode())
+        s.fmu.setFMUstate(bad)  # refused in the log, not by a fatal status (see the base)
+        assert any(status == "error" and "refused a state that does not fit" in text
+                   and "does not fit this model" in text for status, text in s.messages)
+        assert [s.get(n) for n in names] == before  # nothing of the bad state was taken
+        with pytest.raises(FMICallException):  # and the instance says so at its next step
+            s.fmu.doStep(5e-3, 1e-3)
+        assert "refused a state" in s.last_error()
+        s.fmu.freeFMUstate(bad)
+        s.fmu.freeFMUstate(saved)
+    finally:
+        s.free()
+
+
+def test_bytes_that_are_no_fmu_state_are_refused(fmu_dir):
+    s = open_slave(fmu_dir / "TestIntegrator.fmu")
+    try:
+        initialize(s, values={"x0": 1.0})
+        s.set({"u": 2.0})
+        s.fmu.doStep(0.0, 0.5)
+        garbage = s.fmu.deSerializeFMUstate(b"\xff not a state")
+        s.fmu.setFMUstate(garbage)
+        assert any("not one this FMU wrote" in text for _, text in s.messages), s.messages
+        assert s.get("x") == pytest.approx(2.0)
+        with pytest.raises(FMICallException):
+            s.fmu.doStep(0.5, 0.5)
+        s.fmu.freeFMUstate(garbage)
+    finally:
+        s.free()
