@@ -185,18 +185,21 @@ def test_a_state_that_does_not_fit_is_refused_and_changes_nothing(fmu_dir):
         s.free()
 
 
-def test_bytes_that_are_no_fmu_state_are_refused(fmu_dir):
-    s = open_slave(fmu_dir / "TestIntegrator.fmu")
-    try:
-        initialize(s, values={"x0": 1.0})
-        s.set({"u": 2.0})
-        s.fmu.doStep(0.0, 0.5)
-        garbage = s.fmu.deSerializeFMUstate(b"\xff not a state")
-        s.fmu.setFMUstate(garbage)
-        assert any("not one this FMU wrote" in text for _, text in s.messages), s.messages
-        assert s.get("x") == pytest.approx(2.0)
-        with pytest.raises(FMICallException):
-            s.fmu.doStep(0.5, 0.5)
-        s.fmu.freeFMUstate(garbage)
-    finally:
-        s.free()
+@pytest.fixture
+def integrator(fmu_dir):
+    slave = open_slave(fmu_dir / "TestIntegrator.fmu")
+    yield slave
+    slave.free()
+
+
+def test_bytes_that_are_no_fmu_state_are_refused(integrator):
+    initialize(integrator, values={"x0": 1.0})
+    integrator.set({"u": 2.0})
+    integrator.fmu.doStep(0.0, 0.5)
+    garbage = integrator.fmu.deSerializeFMUstate(b"\xff not a state")
+    integrator.fmu.setFMUstate(garbage)
+    assert any("not one this FMU wrote" in text for _, text in integrator.messages)
+    assert integrator.get("x") == pytest.approx(2.0)
+    with pytest.raises(FMICallException):
+        integrator.fmu.doStep(0.5, 0.5)
+    integrator.fmu.freeFMUstate(garbage)
