@@ -27,8 +27,9 @@ def library(kernels: str = "auto") -> ctypes.CDLL | None:
     refused where numpy's maximum breaks ties otherwise than slices.c assumes."""
     lib = native.library(NAME, SOURCE_DIR, kernels)
     if lib is not None and not numpy_maximum_rule_holds():
-        return native.refuse(NAME, "np.maximum breaks ties or treats NaN otherwise than "
-                             "csrc/slices.c assumes (np_maximum)", kernels)
+        native.refuse(NAME, "np.maximum breaks ties or treats NaN otherwise than "
+                      "csrc/slices.c assumes (np_maximum)", kernels)
+        return None
     return lib
 
 
@@ -47,12 +48,12 @@ def numpy_maximum_rule_holds() -> bool:
             out = np.empty(n)
             np.maximum(a, other, out=out)
             want = np.where((a > other) | (a != a), a, other)
-            if not _same_nans(out, want):
+            if not _same_bits(out, want):
                 return False
     return True
 
 
-def _same_nans(out: np.ndarray, want: np.ndarray) -> bool:
+def _same_bits(out: np.ndarray, want: np.ndarray) -> bool:
     """Equal bits except that any NaN matches any NaN (numpy may pick either payload)."""
     nan = np.isnan(want)
     return bool(np.array_equal(np.isnan(out), nan)

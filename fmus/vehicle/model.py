@@ -128,10 +128,10 @@ class VehicleModel(CopiedByState):
         lib = native.library(KERNEL_NAME, KERNEL_SOURCES, kernels)
         found = blas.numpy_blas() if lib is not None else None
         if found is None:
-            if lib is not None and native.required(kernels):
-                raise native.KernelUnavailable(
-                    "the vehicle's compiled kernel needs numpy's BLAS dgemv and ddot (to round "
-                    "the products as numpy does), which were not found")
+            if lib is not None:
+                native.refuse(KERNEL_NAME, "the vehicle's compiled kernel needs numpy's BLAS "
+                              "dgemv and ddot (to round the products as numpy does), which "
+                              "were not found", kernels)
             return None
         gemv, ddot, int_size = found
         # function objects of this model's own that keep the GIL (see the cavity's)

@@ -138,6 +138,7 @@ def test_without_numpy_blas_the_environment_can_refuse(monkeypatch: pytest.Monke
 
     monkeypatch.setattr(vm.blas, "numpy_blas", lambda: None)
     assert VehicleModel(VehicleParams()).kernels == "numpy"  # auto: the Python kernel
+    assert "numpy's BLAS" in native.reason(KERNEL_NAME)
     monkeypatch.setenv(native.MODE_ENV, "compiled")
     with pytest.raises(native.KernelUnavailable, match="numpy's BLAS"):
         VehicleModel(VehicleParams())
