@@ -98,6 +98,13 @@ class VehicleModel(CopiedByState):
         self._stage = np.empty_like(self._inputs_rows)
         self._cone = bool(np.any(slope != 0.0))
         self._water_plane = p.planing_frame == "water_plane"
+        # the continuous law's quadrature over the wetted length (None: sections' midpoints)
+        self._quad: pl.WettedQuadrature | None = None
+        if p.planing_law == "paryshev" and p.planing_integration == "exact":
+            self._quad = pl.WettedQuadrature(s, p.section_lengths(), ks, kr, p.rho, p.cg_s,
+                                             p.planing_subsections)
+            self._cone = self._cone or self._quad.cone
+        self._points: tuple[np.ndarray, np.ndarray] | None = None
         d1, d2 = gradient_matrices(s)
         self._d1t = np.ascontiguousarray(d1.T)
         self._d2t = np.ascontiguousarray(d2.T)
@@ -355,7 +362,10 @@ class VehicleModel(CopiedByState):
         wet = self._wet_mask.nonzero()[0]
         self._wet = wet
         form: pl.ParyshevForm | pl.LogvinovichForm | None = None
-        if wet.size:
+        self._points = None
+        if self._quad is not None:
+            form = self._prepare_exact()
+        elif wet.size:
             if self._water_plane:
                 # gradients along s turn the station-following rates into rates in the
                 # water plane (docs/vehicle.md)
@@ -390,6 +400,36 @@ class VehicleModel(CopiedByState):
             self._f = None  # made when outputs() asks for it: the steps run compiled
             self._pack_kernel()
         self._prepared = True
+
+    def _prepare_exact(self) -> pl.ParyshevForm | None:
+        """The continuous law: Paryshev's force integrated over the wetted length
+        (planing.WettedQuadrature), prepared as the same quadratic form."""
+        t = self._table
+        rows = t[pl.T_R:pl.T_AZ + 1]
+        d1 = rows @ self._d1t
+        d2 = rows @ self._d2t
+        if self._water_plane:
+            # the stations' own water-plane rates, for the per-section outputs
+            t[pl.T_R_S:pl.T_OZ_S + 1] = d1[:4]
+            t[pl.T_R_SS] = d2[0]
+            np.subtract(t[pl.T_R_S], t[pl.T_RB_SLOPE], out=t[pl.T_EPS_S])
+        points = self._quad.points(rows, d1, d2, self._water_plane)
+        if points is None:
+            return None
+        tw, cell = points
+        bad = np.flatnonzero(tw[pl.T_EPS] <= 0.0)
+        if bad.size:
+            j = int(bad[0])
+            i = int(cell[j])
+            s = self.params.cg_s - float(tw[pl.T_X, j])
+            raise ModelValidityError(
+                f"section {i + 1} (station s = {self.station_s[i]:.4f} m), at s = {s:.4f} m: "
+                f"cavity radius {tw[pl.T_R, j]:.5g} m <= body radius {tw[pl.T_RB, j]:.5g} m "
+                f"where the body is wetted (interpolated between the stations); the planing "
+                f"formula needs the body inside the cavity, R_cav > R_body")
+        self._points = points
+        self._paryshev.prepare(tw, None, self._cone, self._water_plane, self._vx0)
+        return self._paryshev
 
     def _check_validity(self) -> None:
         t = self._table
@@ -696,6 +736,7 @@ class VehicleModel(CopiedByState):
             return out
         k = self.n_stations
         sec = np.zeros((2, k))
+        mom = np.zeros((2, k))
         v_n = np.zeros(k)
         v_r = np.zeros(k)
         if self._form is not None:
@@ -703,18 +744,35 @@ class VehicleModel(CopiedByState):
             if self.params.planing_law == "logvinovich":
                 wet = wet[-1:]
             y = self._y
-            sec[:, wet], v_n[wet], v_r[wet] = self._section_forces(
-                wet, y[3:6], y[10:13], out["acceleration"], out["angular_acceleration"])
-        out.update(section_force_y=sec[0], section_force_z=sec[1],
-                   section_normal_velocity=v_n, section_radial_velocity=v_r)
+            motion = (y[3:6], y[10:13], out["acceleration"], out["angular_acceleration"])
+            if self._points is None:
+                sec[:, wet], v_n[wet], v_r[wet] = self._section_forces(self._table[:, wet],
+                                                                       *motion)
+                x = self._table[pl.T_X, wet]
+                mom[0, wet], mom[1, wet] = -x * sec[1, wet], x * sec[0, wet]
+            else:
+                # the quadrature points' forces summed per section; V_n, V_R at the
+                # wetted stations
+                tw, cell = self._points
+                f, _, _ = self._section_forces(tw, *motion)
+                sec[0] = np.bincount(cell, f[0], k)
+                sec[1] = np.bincount(cell, f[1], k)
+                x = tw[pl.T_X]
+                mom[0] = np.bincount(cell, -x * f[1], k)
+                mom[1] = np.bincount(cell, x * f[0], k)
+                if wet.size:
+                    _, v_n[wet], v_r[wet] = self._section_forces(self._table[:, wet], *motion)
+        out.update(section_force_y=sec[0], section_force_z=sec[1], section_moment_y=mom[0],
+                   section_moment_z=mom[1], section_normal_velocity=v_n,
+                   section_radial_velocity=v_r)
         return out
 
-    def _section_forces(self, wet: np.ndarray, v: np.ndarray, w: np.ndarray, acc: np.ndarray,
+    def _section_forces(self, tw: np.ndarray, v: np.ndarray, w: np.ndarray, acc: np.ndarray,
                         dw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per-section force (2, n) of the active law with the reference formulas, at the
-        current accelerations (so it includes the added-mass reaction), and V_n, V_R."""
+        """Force (2, n) of the active law on the table columns tw (wetted stations, or the
+        quadrature points with their weights) by the reference formulas, at the current
+        accelerations (so it includes the added-mass reaction), and V_n, V_R."""
         p = self.params
-        tw = self._table[:, wet]
         vx = float(v[0])
         x = tw[pl.T_X]
         yhat = -tw[pl.T_OY:pl.T_OZ + 1] / tw[pl.T_L]
@@ -863,6 +921,18 @@ class VehicleModel(CopiedByState):
         return self._get("section_force_z")
 
     @property
+    def section_moment_y(self) -> np.ndarray:
+        """Moment of each section's planing force about the centre of mass, body y (K,),
+        N m (with the exact integration the force is spread over the section's wetted
+        part, so this is not x_i times section_force_z)."""
+        return self._get("section_moment_y")
+
+    @property
+    def section_moment_z(self) -> np.ndarray:
+        """As section_moment_y, body z (K,), N m."""
+        return self._get("section_moment_z")
+
+    @property
     def section_normal_velocity(self) -> np.ndarray:
         """V_n = d l_bc/dt in the active planing frame, per loaded section (K,), m/s."""
         return self._get("section_normal_velocity")
@@ -947,6 +1017,8 @@ OUTPUTS: tuple[str, ...] = (
     "section_immersion",
     "section_force_y",
     "section_force_z",
+    "section_moment_y",
+    "section_moment_z",
     "section_normal_velocity",
     "section_radial_velocity",
     "total_force",

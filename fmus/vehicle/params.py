@@ -13,6 +13,7 @@ from .body import check_profile, profile_radius, section_centres
 
 PLANING_LAWS = ("paryshev", "logvinovich")
 PLANING_FRAMES = ("water_plane", "station")
+PLANING_INTEGRATIONS = ("exact", "sections")
 THRUST_MODES = ("cancel_drag", "input")
 
 STATION_FIELDS = ("station_radius", "station_radius_rate", "station_offset_y",
@@ -34,6 +35,12 @@ class VehicleParams:
     `inertia` is principal, about the centre of mass. `body_profile_s/_r` are the knots of
     the piecewise-linear radius profile (None radii: cavitator radius at s = 0, full radius
     from s = 0.3 m). `section_length` None: the (uniform) station spacing.
+    `planing_integration` (Paryshev law only): "exact" integrates the force over the wetted
+    length of each section (cavity geometry interpolated between the stations, wetted edge
+    located where the immersion changes sign; `planing_subsections` sub-sections per
+    section, two Gauss points each), continuous in the immersion; "sections" evaluates each
+    section at its centre (midpoint rule, a section's force switches on when its centre
+    wets). docs/vehicle.md explains both.
     """
 
     mass: float = c.VEHICLE_MASS
@@ -53,6 +60,8 @@ class VehicleParams:
     body_profile_r: tuple[float, ...] | None = None
     planing_law: str = "paryshev"
     planing_frame: str = "water_plane"
+    planing_integration: str = "exact"
+    planing_subsections: int = 4
     thrust_mode: str = "cancel_drag"
     dt: float = c.DT_INTERNAL
     initial_time: float = 0.0
@@ -84,10 +93,14 @@ class VehicleParams:
             raise ModelInputError(f"cg_s = {self.cg_s} must lie aft of cavitator_s = "
                                   f"{self.cavitator_s}")
         for name, allowed in (("planing_law", PLANING_LAWS), ("planing_frame", PLANING_FRAMES),
+                              ("planing_integration", PLANING_INTEGRATIONS),
                               ("thrust_mode", THRUST_MODES)):
             if getattr(self, name) not in allowed:
                 raise ModelInputError(f"{name} = {getattr(self, name)!r}: expected one of "
                                       f"{allowed}")
+        n_sub = self.planing_subsections
+        if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
+            raise ModelInputError(f"planing_subsections = {n_sub!r} must be an integer >= 1")
         s = np.asarray(self.station_s, dtype=float)
         if s.ndim != 1 or s.size < 1 or not np.all(np.isfinite(s)):
             raise ModelInputError(f"station_s = {self.station_s!r} must be finite numbers")

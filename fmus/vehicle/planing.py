@@ -1,6 +1,6 @@
 """Planing force on the afterbody sections that touch the cavity wall.
 
-Per section (paper Eqs. 12-15, signs restored as in /work/shared/physics-reference.md sec. 6):
+Per unit length of the afterbody (paper Eqs. 12-15, signs restored: docs/vehicle.md):
 
     eps = R_cav - R_body,  h = l_bc - eps,  cos B = (eps - h) / (eps + h)
     F_y = -d/dt[ rho S_b (sin^2(B/2) (1 + cos^2(B/2)) V_y + 2 sin^2(B/2) V_R) ]
@@ -23,6 +23,14 @@ Two implementations: `paryshev_section_forces` is the readable reference (used f
 outputs and the tests); `ParyshevForm` expands the same force into a quadratic form in the
 vehicle's velocities whose coefficients are fixed for an advance() call (the cavity inputs
 are held), so that an RK4 stage costs a handful of numpy calls.
+
+Where the force is evaluated along the body: at the station of each section (the midpoint
+rule, planing_integration "sections"), or at Gauss points over the wetted part of each
+section (`WettedQuadrature`, "exact"): the cavity geometry between the stations is the
+quadratic through three stations that the water-plane gradients already assume, and the
+wetted edge is located where the interpolated immersion changes sign, so that the force
+is continuous in the immersion. Both feed the same ParyshevForm (its columns are points
+along the body with their weights), so the integrator does not depend on the choice.
 """
 
 from __future__ import annotations
@@ -30,6 +38,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from .body import profile_radius, profile_slope
 
 
 def immersion_geometry(r_cav: np.ndarray, r_body: np.ndarray,
@@ -164,6 +174,27 @@ _A_OF_FEATS = _A_OF_FEATS.reshape(32, 10)
 _multiply, _matmul = np.multiply, np.matmul  # bound once: ParyshevForm.force runs 4x a step
 
 
+def _point_forms(x: np.ndarray) -> np.ndarray:
+    """Per point at body x: the linear forms (w_y, w_z, V_R, 1) on z = (1, vx, vy, vz, wy,
+    wz), with the columns 0 and 1 left for ParyshevForm.prepare to fill from the inputs."""
+    b = np.zeros((x.size, 4, 6))
+    b[:, 0, 2] = 1.0
+    b[:, 0, 5] = x
+    b[:, 1, 3] = 1.0
+    b[:, 1, 4] = -x
+    b[:, 3, 0] = 1.0
+    return b
+
+
+def _point_moments(x: np.ndarray) -> np.ndarray:
+    """Per point: the columns 1, x, x^2 of ParyshevForm.prepare's sums (and 4 to fill)."""
+    right = np.zeros((x.size, 7))
+    right[:, 0] = 1.0
+    right[:, 1] = x
+    right[:, 2] = x * x
+    return right
+
+
 class ParyshevForm:
     """The Paryshev force of the wetted sections as a quadratic form, for one advance().
 
@@ -188,21 +219,10 @@ class ParyshevForm:
     """
 
     def __init__(self, x: np.ndarray) -> None:
-        k = x.size
         # per station: body-frame linear forms (w_y, w_z, V_R, 1) on z, columns 0 and 1
         # to be filled from the inputs; and the columns 1, x, x^2 of the sums below
-        b = np.zeros((k, 4, 6))
-        b[:, 0, 2] = 1.0
-        b[:, 0, 5] = x
-        b[:, 1, 3] = 1.0
-        b[:, 1, 4] = -x
-        b[:, 3, 0] = 1.0
-        self._b = b
-        right = np.zeros((k, 7))
-        right[:, 0] = 1.0
-        right[:, 1] = x
-        right[:, 2] = x * x
-        self._right = right
+        self._b = _point_forms(x)
+        self._right = _point_moments(x)
         self._zz = np.empty((6, 6))
         self._zz_flat = self._zz.reshape(36)
         self._gen = np.empty(4)
@@ -213,12 +233,14 @@ class ParyshevForm:
         self.conv = ((0.0, 0.0),) * 4
         self.mass4 = ((0.0,) * 4,) * 4
 
-    def prepare(self, tw: np.ndarray, wet: np.ndarray, cone: bool, convective: bool,
+    def prepare(self, tw: np.ndarray, wet: np.ndarray | None, cone: bool, convective: bool,
                 vx0: float) -> None:
-        """tw: the station table's columns of the wetted stations, whose indices are wet;
-        cone: a station has a sloping radius (T_SIGMA_B = 2 R_b'/R_b != 0), whose area growth
+        """tw: the station table's columns of the wetted stations, whose indices are wet; or
+        (wet None) columns of any points along the body in the same table layout, T_X their
+        body x and T_RHO_AREA rho S_b times their quadrature weight (WettedQuadrature).
+        cone: a point has a sloping radius (T_SIGMA_B = 2 R_b'/R_b != 0), whose area growth
         in the plane uses the advance's initial speed vx0."""
-        n = wet.size
+        n = tw.shape[1]
         q2 = np.empty((2, n))  # (e1, 1/l)
         il = q2[1]
         np.divide(1.0, tw[T_L], out=il)
@@ -245,7 +267,7 @@ class ParyshevForm:
             np.multiply(sig, m_r, out=feats[9])
 
         # immersion-frame forms L: rows w_y, w_z rotated by E = [[cy, sy], [-sy, cy]]
-        lf = self._b[wet]
+        lf = self._b[wet] if wet is not None else _point_forms(tw[T_X])
         np.negative(tw[T_AY:T_AZ + 1].T, out=lf[:, :2, 0])
         np.negative(tw[T_RD], out=lf[:, 2, 0])
         np.negative(tw[T_OY_S:T_EPS_S + 1].T, out=lf[:, :3, 1])
@@ -268,7 +290,7 @@ class ParyshevForm:
         np.multiply(dm * cy, yh, out=left[:2])
         np.multiply(m_r, tw[T_RD_S], out=left[4])
         np.multiply(m_r, tw[T_EPS_S:T_R_SS + 1], out=left[5:])
-        right = self._right[wet]
+        right = self._right[wet] if wet is not None else _point_moments(tw[T_X])
         right[:, 3:] = wts[:, 0, :]
         s = (left @ right).tolist()
         self.k_vx = [2.0 * v for v in s[4][3:]]
@@ -337,3 +359,122 @@ class LogvinovichForm:
         v_n = self.c0 + self.c1 * vx + cy * (vy + x * wz) + sy * (vz - x * wy)
         f = self.coef * max(vx * (v_n + self.r0 + self.r1 * vx), 0.0)
         return (-f * cy, -f * sy, x * f * sy, -x * f * cy)
+
+
+_GAUSS = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre abscissa on [-1, 1], weights 1
+_NEWTON_STEPS = 3
+
+
+class WettedQuadrature:
+    """Quadrature points over the wetted part of the afterbody (planing_integration "exact").
+
+    Section i is the cell [s_i - ds_i/2, s_i + ds_i/2] around station i. Inside it every
+    station input q (radius, its rate, offset, axis velocity) is the quadratic through the
+    three stations of the gradient stencil (body.gradient_matrices), written about s_i:
+
+        q(s) = q_i + q'_i d + q''_i d^2 / 2,   d = s - s_i,   q'_i = (D1 q)_i, q''_i = (D2 q)_i
+
+    so that its slopes are the water-plane gradients the force already uses, evaluated where
+    the point is. The immersion h(s) = |offset(s)| - (R_cav(s) - R_body(s)) is evaluated at
+    the ends of `n_sub` equal sub-sections of each cell; where it changes sign inside a
+    sub-section the wetted edge is the root of h, found from the linear estimate by Newton
+    steps on the interpolated geometry; two Gauss points then integrate the force over the
+    wetted part of every sub-section. The force per unit length is finite at the wetted
+    edge, so the integral grows continuously from zero as a section starts to wet.
+    """
+
+    def __init__(self, s: np.ndarray, lengths: np.ndarray, knots_s: np.ndarray,
+                 knots_r: np.ndarray, rho: float, cg_s: float, n_sub: int) -> None:
+        self.s = np.asarray(s, dtype=float)
+        self.knots = (np.asarray(knots_s, dtype=float), np.asarray(knots_r, dtype=float))
+        self.rho, self.cg_s, self.n_sub = float(rho), float(cg_s), int(n_sub)
+        lengths = np.asarray(lengths, dtype=float)
+        frac = np.arange(self.n_sub + 1) / self.n_sub
+        # sub-section ends as offsets d from the cell's station, (K, n_sub + 1)
+        self.d_edges = lengths[:, None] * (frac[None, :] - 0.5)
+        edges = self.s[:, None] + self.d_edges
+        self.rb_edges = profile_radius(edges, *self.knots)
+        lo, hi = self.s - lengths / 2.0, self.s + lengths / 2.0
+        ks, kr = self.knots
+        slope = np.diff(kr) / np.diff(ks)
+        # a sloping profile segment overlapping a cell: the body area grows in the plane
+        self.cone = bool(any(
+            slope[j] != 0.0 and np.any((np.minimum(hi, ks[j + 1]) - np.maximum(lo, ks[j])) > 0.0)
+            for j in range(slope.size)))
+
+    def points(self, rows: np.ndarray, d1: np.ndarray, d2: np.ndarray,
+               water_plane: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """The wetted quadrature points as columns of a station-layout table
+        (N_TABLE_ROWS, n) with T_RHO_AREA = rho S_b times the point's weight, and the index
+        of each point's section; None when nothing is wetted. rows: the six station inputs
+        (6, K); d1, d2: their first and second derivatives along s at the stations."""
+        d = self.d_edges
+        r = rows[0][:, None] + d * (d1[0][:, None] + 0.5 * d * d2[0][:, None])
+        oy = rows[2][:, None] + d * (d1[2][:, None] + 0.5 * d * d2[2][:, None])
+        oz = rows[3][:, None] + d * (d1[3][:, None] + 0.5 * d * d2[3][:, None])
+        h = np.hypot(oy, oz) - (r - self.rb_edges)
+        ha, hb = h[:, :-1], h[:, 1:]
+        wa, wb = ha > 0.0, hb > 0.0
+        sel = np.flatnonzero(wa | wb)
+        if sel.size == 0:
+            return None
+        n_sub = self.n_sub
+        cell = sel // n_sub
+        da, db = d[:, :-1].ravel()[sel], d[:, 1:].ravel()[sel]
+        ha, hb = ha.ravel()[sel], hb.ravel()[sel]
+        wa, wb = wa.ravel()[sel], wb.ravel()[sel]
+        lo, hi = da.copy(), db.copy()
+        edge = np.flatnonzero(wa != wb)
+        if edge.size:
+            root = self._wetted_edge(rows, d1, d2, cell[edge], da[edge], db[edge], ha[edge],
+                                     hb[edge])
+            lo[edge] = np.where(wa[edge], da[edge], root)
+            hi[edge] = np.where(wb[edge], db[edge], root)
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        dn = np.concatenate([mid - _GAUSS * half, mid + _GAUSS * half])
+        weight = np.concatenate([half, half])
+        cell = np.concatenate([cell, cell])
+        return self._table(rows[:, cell], d1[:, cell], d2[:, cell], self.s[cell] + dn, dn,
+                           weight, water_plane), cell
+
+    def _wetted_edge(self, rows: np.ndarray, d1: np.ndarray, d2: np.ndarray,
+                     cell: np.ndarray, da: np.ndarray, db: np.ndarray, ha: np.ndarray,
+                     hb: np.ndarray) -> np.ndarray:
+        """The root of h in each sub-section [da, db] (offsets from the cell's station)
+        where h changes sign: the linear estimate, then Newton steps on the interpolant."""
+        root = da + (db - da) * ha / (ha - hb)
+        q0, q1, q2 = rows[:, cell], d1[:, cell], d2[:, cell]
+        s0 = self.s[cell]
+        for _ in range(_NEWTON_STEPS):
+            r = q0[0] + root * (q1[0] + 0.5 * root * q2[0])
+            oy = q0[2] + root * (q1[2] + 0.5 * root * q2[2])
+            oz = q0[3] + root * (q1[3] + 0.5 * root * q2[3])
+            l_bc = np.maximum(np.hypot(oy, oz), 1e-300)
+            at = s0 + root
+            h = l_bc - (r - profile_radius(at, *self.knots))
+            dh = ((oy * (q1[2] + root * q2[2]) + oz * (q1[3] + root * q2[3])) / l_bc
+                  - (q1[0] + root * q2[0]) + profile_slope(at, *self.knots))
+            step = np.divide(h, dh, out=np.zeros_like(h), where=dh != 0.0)
+            root = np.clip(root - step, da, db)
+        return root
+
+    def _table(self, q0: np.ndarray, q1: np.ndarray, q2: np.ndarray, s: np.ndarray,
+               d: np.ndarray, weight: np.ndarray, water_plane: bool) -> np.ndarray:
+        t = np.zeros((N_TABLE_ROWS, s.size))
+        rb = profile_radius(s, *self.knots)
+        slope = profile_slope(s, *self.knots)
+        t[T_X] = self.cg_s - s
+        t[T_RHO_AREA] = self.rho * math.pi * rb * rb * weight
+        t[T_RB] = rb
+        t[T_RB_SLOPE] = slope
+        t[T_SIGMA_B] = 2.0 * slope / rb
+        t[T_R:T_AZ + 1] = q0 + d * (q1 + 0.5 * d * q2)
+        if water_plane:
+            t[T_R_S:T_OZ_S + 1] = q1[:4] + d * q2[:4]
+            t[T_EPS_S] = t[T_R_S] - slope
+            t[T_R_SS] = q2[0]
+        np.subtract(t[T_R], rb, out=t[T_EPS])
+        np.hypot(t[T_OY], t[T_OZ], out=t[T_L])
+        # a Gauss point sits strictly inside the wetted part; the clamp only guards rounding
+        np.maximum(t[T_L] - t[T_EPS], 0.0, out=t[T_H])
+        return t

@@ -114,7 +114,8 @@ def test_a_run_that_goes_unstable_fails_alike() -> None:
             failures = outcome
             break
     assert len(failures) == 2 and failures[0] == failures[1]
-    assert "blew up at t = 0.2694 s" in failures[0]
+    # (0.2694 s with the sections law, planing_integration="sections")
+    assert "blew up at t = 0.2121 s" in failures[0]
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the point

@@ -266,9 +266,13 @@ def test_outputs_are_consistent() -> None:
     assert m.alpha == pytest.approx(math.atan2(-v[1], v[0]))
     assert m.total_force == pytest.approx(m.gravity_force + m.cavitator_force
                                           + m.planing_force + [m.thrust, 0.0, 0.0])
-    x = 0.5 - np.asarray(p.station_s)
-    assert m.planing_moment[2] == pytest.approx(float(x @ m.section_force_y), rel=1e-12)
-    assert m.planing_moment[1] == pytest.approx(-float(x @ m.section_force_z), rel=1e-12)
+    assert m.planing_moment[2] == pytest.approx(float(m.section_moment_z.sum()), rel=1e-12)
+    assert m.planing_moment[1] == pytest.approx(float(m.section_moment_y.sum()), rel=1e-12)
+    # the force of a section acts within it: its centre of pressure lies in the section
+    wet = m.section_force_y != 0.0
+    centre = 0.5 - m.section_moment_z[wet] / m.section_force_y[wet]
+    half = 0.5 * (p.station_s[1] - p.station_s[0])
+    assert np.all(np.abs(centre - np.asarray(p.station_s)[wet]) <= half + 1e-12)
     assert m.depth == -m.position[1]
 
 

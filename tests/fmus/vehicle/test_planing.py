@@ -204,17 +204,20 @@ def test_model_planing_is_isotropic_about_the_axis() -> None:
     assert b.planing_moment[1:] == pytest.approx(rot @ a.planing_moment[1:], rel=1e-10)
 
 
+@pytest.mark.parametrize("integration", ["exact", "sections"])
 @pytest.mark.parametrize("frame, stations", [
     ("water_plane", None), ("station", None),
     ("water_plane", section_centres(16, 0.2, 0.6)),  # 4 of them on the cone
 ])
-def test_fast_form_equals_reference_sections(frame: str, stations: tuple | None) -> None:
+def test_fast_form_equals_reference_sections(frame: str, stations: tuple | None,
+                                             integration: str) -> None:
     """The quadratic form that drives the integration (planing totals = remainder of
     m (dv/dt + w x v)) and the readable per-section formulas (at the same accelerations,
     so including the added-mass reaction) give the same loads."""
     rng = np.random.default_rng(3)
     p = VehicleParams(planing_frame=frame, initial_velocity=(68.0, 1.5, -0.7),
-                      initial_omega=(0.7, -1.1, 2.3), initial_attitude=(0.2, -0.1, 0.3))
+                      initial_omega=(0.7, -1.1, 2.3), initial_attitude=(0.2, -0.1, 0.3),
+                      planing_integration=integration)
     if stations is not None:
         p = replace(p, station_s=stations)
     m = VehicleModel(p)
@@ -227,9 +230,12 @@ def test_fast_form_equals_reference_sections(frame: str, stations: tuple | None)
     assert m.wetted_sections >= 5
     x = 0.5 - np.asarray(p.station_s)
     fy, fz = m.section_force_y, m.section_force_z
+    my, mz = m.section_moment_y, m.section_moment_z
     assert m.planing_force == pytest.approx([0.0, fy.sum(), fz.sum()], rel=1e-11, abs=1e-9)
-    assert m.planing_moment == pytest.approx([0.0, -float(x @ fz), float(x @ fy)], rel=1e-11,
-                                             abs=1e-9)
+    assert m.planing_moment == pytest.approx([0.0, my.sum(), mz.sum()], rel=1e-11, abs=1e-9)
+    if integration == "sections":  # each section's force acts at its station
+        assert my == pytest.approx(-x * fz, rel=1e-12, abs=1e-12)
+        assert mz == pytest.approx(x * fy, rel=1e-12, abs=1e-12)
     assert abs(m.planing_moment[2]) > 1.0 and abs(m.planing_force[2]) > 1.0
 
 
