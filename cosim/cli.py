@@ -248,6 +248,56 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return run_benchmarks(args.names, quick=args.quick, repeat=args.repeat)
 
 
+# ------------------------------------------------------------------------------ flight
+def _trim_from_args(args: argparse.Namespace) -> Any:
+    from .flight import trim
+
+    return trim(args.speed, args.depth, cavity_length=args.cavity_length, sigma_c=args.sigma,
+                overrides=args.set)
+
+
+def _cmd_trim(args: argparse.Namespace) -> int:
+    if args.schedule:
+        from .flight import write_schedule
+
+        print(f"wrote {write_schedule(Path(args.schedule), args.set)}")
+        return 0
+    point = _trim_from_args(args)
+    print(point.to_json() if args.json else point.table())
+    return 0
+
+
+def _cmd_linearize(args: argparse.Namespace) -> int:
+    from .flight import linear_model_json, linearize, write_linear_model
+
+    model = linearize(_trim_from_args(args), cavity=args.cavity)
+    if args.out:
+        write_linear_model(model, Path(args.out))
+    if args.json:
+        print(linear_model_json(model))
+    else:
+        print(model.trim.table())
+        print(model.table())
+        if args.out:
+            print(f"wrote {args.out}")
+    return 0
+
+
+def _flight_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speed", type=float, default=70.0, help="speed, m/s (default 70)")
+    p.add_argument("--depth", type=float, default=5.0,
+                   help="depth of the centre of mass, m, positive down (default 5)")
+    cavity = p.add_mutually_exclusive_group()
+    cavity.add_argument("--cavity-length", type=float, metavar="L",
+                        help="steady cavity length, m (default 1.8)")
+    cavity.add_argument("--sigma", type=float, metavar="SIGMA_C",
+                        help="the cavity's cavitation number instead of its length")
+    p.add_argument("--set", action="append", metavar="MODEL.FIELD=VALUE", default=[],
+                   help="a vehicle or cavity model parameter (vehicle.mass=7.9, "
+                        "cavity.leakage_gamma=0.02); repeatable")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+
+
 # ------------------------------------------------------------------------------ parser
 def _system_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("system", help="system file (TOML) or built-in scenario name")
@@ -332,6 +382,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help="shortened runs, for a smoke test (numbers are not the paper's)")
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("trim", help="steady level flight of the vehicle in its steady "
+                                    "cavity: pitch, rudder, thrust, planing")
+    _flight_options(p)
+    p.add_argument("--schedule", metavar="FILE.json",
+                   help="instead: solve the trim over the default grid of speeds and cavity "
+                        "lengths (the depth loop's feed-forward table) and write it here")
+    p.set_defaults(func=_cmd_trim)
+
+    p = sub.add_parser("linearize", help="state-space model (A, B, C, D) about a trim, with "
+                                         "its eigenvalues and modes")
+    _flight_options(p)
+    p.add_argument("--cavity", choices=("quasi-steady", "frozen"), default="quasi-steady",
+                   help="how the cavity responds to the perturbed motion (default "
+                        "quasi-steady: the steady cavity of the perturbed pose)")
+    p.add_argument("--out", metavar="FILE.npz", help="write the matrices and labels here")
+    p.set_defaults(func=_cmd_linearize)
 
     p = sub.add_parser("bench", help="run the benchmarks and print their table")
     p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")

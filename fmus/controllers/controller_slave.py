@@ -26,9 +26,12 @@ class ControllerSlave(SupercavSlave):
     SIGNALS: ClassVar[dict[str, str]] = {}
     """FMU output name -> key of the controller's signals()."""
 
+    def controller_arguments(self) -> dict[str, Any]:
+        """The controller's constructor arguments (by default from PARAMETERS)."""
+        return {kw: self.value(name) for name, kw in self.PARAMETERS.items()}
+
     def create_model(self) -> Any:
-        kwargs = {kw: self.value(name) for name, kw in self.PARAMETERS.items()}
-        controller = self.CONTROLLER(**kwargs)
+        controller = self.CONTROLLER(**self.controller_arguments())
         self._input_vrs = [(kw, self.vr[name]) for name, kw in self.INPUTS.items()]
         self._output_vrs = [(key, self.vr[name]) for name, key in self.SIGNALS.items()]
         self._last_step: float | None = None

@@ -3,14 +3,18 @@
 In the paper's launch frame (y up):  theta_c = Kp (y1 - y) + Ki int(y1 - y) dt + Kd (y2 - v_y).
 With depth d = -y (positive down, docs/conventions.md) and e = v1 - depth this becomes
 
-    theta_ref = theta_ff - (Kp e + Ki int(e) dt + Kd (v2 - depth_rate))
+    theta_ref = theta_trim + theta_ff - (Kp e + Ki int(e) dt + Kd (v2 - depth_rate))
 
 (going deeper, e > 0, needs the nose down, theta_ref < 0), with v1, v2 the TD output and
-rate for the depth command and, by default, the flight-path feed-forward
+rate for the depth command, theta_trim the pitch of steady level flight (the angle of
+attack at which the cavitator and the planing afterbody carry the weight: trim_pitch, 0 in
+the paper's literal law; the FMU takes it from the trim schedule, docs/controllers.md) and,
+by default, the flight-path feed-forward
 
     theta_ff = -asin(v2 / V)
 
-which is the pitch that makes depth_rate = -V sin(theta) equal the TD's rate v2. Without it
+which is the pitch that makes the flight-path angle's depth rate -V sin(gamma) equal the
+TD's rate v2 (pitch = flight-path angle + angle of attack, so the two terms add). Without it
 (rate_feedforward=False: the paper's literal law) the error during the transition builds an
 integral that must be paid back by an overshoot; on the ideal pitch model that is 7.5 cm
 for a 5 m step, decaying over ~10 s (the slow closed-loop pole at -0.1 1/s): likely the
@@ -50,6 +54,7 @@ class DepthParams:
     """Parameters of DepthLoop (SI units: gains in rad/m, rad/(m s), rad s/m).
 
     speed: forward speed used by the feed-forward only, m/s (the role has no speed input).
+    trim_pitch: pitch of steady level flight added to the command, rad (0: the paper's law).
     """
 
     a_td: float = DEFAULT_A_TD
@@ -62,6 +67,7 @@ class DepthParams:
     rate_feedforward: bool = True
     speed: float = 70.0
     bumpless_start: bool = True
+    trim_pitch: float = 0.0
 
     def __post_init__(self) -> None:
         TdParams(a=self.a_td)
@@ -71,6 +77,9 @@ class DepthParams:
                 raise ModelInputError(f"DepthParams: {name} = {value!r} must be finite and >= 0")
         if not (self.max_pitch > 0.0 and not math.isnan(self.max_pitch)):
             raise ModelInputError(f"DepthParams: max_pitch = {self.max_pitch!r} must be > 0")
+        if not (math.isfinite(self.trim_pitch) and abs(self.trim_pitch) < self.max_pitch):
+            raise ModelInputError(f"DepthParams: trim_pitch = {self.trim_pitch!r} rad must be "
+                                  f"finite and inside the pitch limit +-{self.max_pitch}")
         if not (math.isfinite(self.speed) and self.speed > 0.0):
             raise ModelInputError(f"DepthParams: speed = {self.speed!r} must be finite and > 0")
         check_anti_windup("DepthParams", self.anti_windup, self.tracking_time)
@@ -98,8 +107,9 @@ class DepthLoop:
         self._td.reset()
         self._initialized = False
         self._integral = 0.0
-        self._theta = 0.0
-        self._theta_unlimited = 0.0
+        # at rest, before its first step, the loop commands steady level flight
+        self._theta = self.params.trim_pitch
+        self._theta_unlimited = self.params.trim_pitch
         self._feedforward = 0.0
         self._error = 0.0
 
@@ -120,7 +130,7 @@ class DepthLoop:
         v1, v2 = self._td.step(dt, depth_ref)
         e = v1 - depth
         ff = -math.asin(min(max(v2 / p.speed, -1.0), 1.0)) if p.rate_feedforward else 0.0
-        rest = ff - p.kp * e - p.kd * (v2 - depth_rate)
+        rest = p.trim_pitch + ff - p.kp * e - p.kd * (v2 - depth_rate)
         # The integral term enters with a minus sign: its increment is -Ki e dt.
         self._integral, self._theta_unlimited, self._theta = integral_update(
             p.anti_windup, self._integral, -p.ki * e * dt, rest, self._limit, dt,
@@ -166,7 +176,8 @@ class DepthLoop:
     def signals(self) -> dict[str, float]:
         return {"theta_ref": self._theta, "theta_unlimited": self._theta_unlimited,
                 "v1": self.v1, "v2": self.v2, "integral": self._integral,
-                "feedforward": self._feedforward, "error": self._error}
+                "feedforward": self._feedforward, "error": self._error,
+                "trim_pitch": self.params.trim_pitch}
 
     _SCALARS = ("integral", "theta", "theta_unlimited", "feedforward", "error")
 

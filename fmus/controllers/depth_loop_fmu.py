@@ -1,12 +1,20 @@
-"""DepthLoop FMU: the paper's outer depth loop (Eq. 37), role `depth`."""
+"""DepthLoop FMU: the paper's outer depth loop (Eq. 37), role `depth`, with the trim pitch
+from the trim schedule in its resources."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
+from pythonfmu.enums import Fmi2Status
+
+from ..common.errors import ModelInputError
 from ..common.variables import Var
 from .controller_slave import ControllerSlave
 from .depth_loop import DepthLoop as DepthController
 from .depth_loop import DepthParams
 from .roles import DEPTH_INPUTS, DEPTH_OUTPUTS
+from .trim_schedule import SCHEDULE_FILE, TrimSchedule
 
 _D = DepthParams()
 
@@ -14,13 +22,16 @@ _D = DepthParams()
 class DepthLoop(ControllerSlave):
     MODEL_NAME = "DepthLoop"
     DESCRIPTION = ("Depth loop: tracking differentiator on the depth command, PID on the depth "
-                   "error with the derivative on (command rate - depth rate), pitch command out")
+                   "error with the derivative on (command rate - depth rate), trim pitch and "
+                   "flight-path feed-forward, pitch command out")
     VARIABLES = (
         *DEPTH_INPUTS,
         *DEPTH_OUTPUTS,
         Var("theta_unlimited", "output", "rad", "pitch command before the limit"),
         Var("td.v1", "output", "m", "smoothed depth command"),
         Var("td.v2", "output", "m/s", "rate of the smoothed depth command"),
+        Var("trim_pitch", "output", "rad", "pitch of steady level flight added to the command "
+            "(0 without the trim feed-forward)"),
         Var("a_td", "parameter", "1/s", "tracking differentiator fast factor", _D.a_td,
             min=1e-6),
         Var("kp", "parameter", "rad/m", "proportional gain", _D.kp, min=0.0),
@@ -28,14 +39,38 @@ class DepthLoop(ControllerSlave):
         Var("kd", "parameter", "rad.s/m", "derivative gain on (command rate - depth rate)",
             _D.kd, min=0.0),
         Var("max_pitch", "parameter", "rad", "pitch command limit", _D.max_pitch, min=1e-6),
-        Var("speed", "parameter", "m/s", "forward speed for the rate feed-forward", _D.speed,
+        Var("speed", "parameter", "m/s", "forward speed for the feed-forwards", _D.speed,
             min=1e-3),
         Var("rate_feedforward", "parameter", "1", "add the pitch that the command rate needs",
             _D.rate_feedforward),
+        Var("trim_feedforward", "parameter", "1", "add the trim pitch of the schedule in "
+            "resources/ at speed and trim.cavity_length (false: the paper's law)", True),
+        Var("trim.cavity_length", "parameter", "m", "cavity length the trim pitch is taken "
+            "for (the ventilation's reference)", 1.8, min=1e-3),
     )
     CONTROLLER = DepthController
     PARAMETERS = {name: name for name in ("a_td", "kp", "ki", "kd", "max_pitch", "speed",
                                           "rate_feedforward")}
     INPUTS = {"depth_ref": "depth_ref", "depth": "depth", "depth_rate": "depth_rate"}
     SIGNALS = {"theta_ref": "theta_ref", "theta_unlimited": "theta_unlimited", "td.v1": "v1",
-               "td.v2": "v2"}
+               "td.v2": "v2", "trim_pitch": "trim_pitch"}
+
+    def create_model(self) -> Any:
+        self._trim_pitch = self._scheduled_trim() if self.value("trim_feedforward") else 0.0
+        return super().create_model()
+
+    def controller_arguments(self) -> dict[str, Any]:
+        return {**super().controller_arguments(), "trim_pitch": self._trim_pitch}
+
+    def _scheduled_trim(self) -> float:
+        if not self.resources:
+            raise ModelInputError(f"no resources folder: cannot read {SCHEDULE_FILE}")
+        schedule = TrimSchedule.load(Path(self.resources) / SCHEDULE_FILE)
+        speed, length = float(self.value("speed")), float(self.value("trim.cavity_length"))
+        if not schedule.covers(speed, length):
+            self.log(f"{self.modelName}: speed {speed:g} m/s, cavity length {length:g} m lie "
+                     f"outside the trim schedule ({schedule.speeds[0]:g}-"
+                     f"{schedule.speeds[-1]:g} m/s, {schedule.lengths[0]:g}-"
+                     f"{schedule.lengths[-1]:g} m): its nearest edge is used",
+                     Fmi2Status.warning)
+        return schedule.pitch(speed, length)

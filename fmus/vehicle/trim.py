@@ -1,0 +1,426 @@
+"""Trim: the steady level flight of the vehicle in its own steady cavity.
+
+At trim the vehicle flies straight and level at speed V and depth d (launch velocity
+(V, 0, 0), no rotation), pitched nose up by theta, so that its angle of attack is
+alpha = theta. The cavity is the steady cavity of the slice model for that pose: the
+Cavity model is initialised with its "steady" pre-roll, the cavitator held at the trim
+velocity, attitude and force (the force drives the axis drift), and the injection that holds
+the requested length. Three loads must balance, in the body frame about the centre of mass:
+
+    axial:   thrust + cavitator drag + weight component + planing (no axial part)  = 0
+    normal:  cavitator normal force + planing force + weight component              = 0
+    pitch:   cavitator moment + planing moment                                      = 0
+
+The unknowns are theta, the horizontal rudder angle delta_h and the thrust. The thrust
+enters the axial equation alone and linearly (it acts along the axis through the centre of
+mass), so it is solved in closed form inside each evaluation; theta and delta_h are found by
+a Newton-type root search (scipy.optimize.root, "hybr") on the normal and pitch equations.
+Every load comes from the models themselves (VehicleModel, CavityModel): no equation is
+written twice. docs/vehicle.md ("Trim") has the derivation and the tolerances.
+
+No equilibrium exists when the afterbody cannot touch the cavity (a dry body has no load
+behind the centre of mass to balance the cavitator's moment), when the cavity is shorter
+than the body, or when the wetted tail would need to leave the cavity: the solver then
+raises NoTrimError with the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..cavity import steady
+from ..cavity.inputs import CavityInputs
+from ..cavity.model import CavityModel
+from ..cavity.params import CavityParams
+from ..cavity.stations import GEOMETRY_FIELDS
+from ..common.errors import ModelInputError, ModelValidityError
+from .attitude import quat_from_euler
+from .model import VehicleModel
+from .params import VehicleInputs, VehicleParams
+
+ACCELERATION_TOL = 1e-6
+"""Largest |linear acceleration| (m/s^2) and |angular acceleration| (rad/s^2) accepted."""
+
+
+class NoTrimError(ModelValidityError):
+    """No steady level flight exists for the condition (the message says why)."""
+
+
+@dataclass(frozen=True)
+class TrimCondition:
+    """What the trim is asked for: speed (m/s), depth of the centre of mass (m, positive
+    down), and the cavity, either by its steady length (m) or by its cavitation number."""
+
+    speed: float = 70.0
+    depth: float = 5.0
+    cavity_length: float | None = 1.8
+    sigma_c: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.speed) and self.speed > 0.0):
+            raise ModelInputError(f"speed = {self.speed!r} m/s must be finite and > 0")
+        if not math.isfinite(self.depth):
+            raise ModelInputError(f"depth = {self.depth!r} m must be finite")
+        if (self.cavity_length is None) == (self.sigma_c is None):
+            raise ModelInputError("give the cavity by exactly one of cavity_length and sigma_c")
+        for name in ("cavity_length", "sigma_c"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0.0):
+                raise ModelInputError(f"{name} = {v!r} must be finite and > 0")
+
+
+@dataclass
+class TrimPoint:
+    """A solved trim. Angles in rad, forces in N (body frame), moments in N m."""
+
+    condition: TrimCondition
+    theta: float
+    delta_h: float
+    thrust: float
+    sigma_c: float
+    mass_flow: float
+    cavity_length: float
+    cavitator_force: np.ndarray
+    planing_force: np.ndarray
+    planing_moment: np.ndarray
+    gravity_force: np.ndarray
+    wetted_sections: int
+    section_immersion: np.ndarray
+    acceleration: np.ndarray
+    angular_acceleration: np.ndarray
+    stations: np.ndarray
+    """(6, K) station geometry of the steady cavity (rows as VehicleInputs.from_stations)."""
+    evaluations: int
+    vehicle_params: VehicleParams = field(repr=False)
+    cavity_params: CavityParams = field(repr=False)
+
+    @property
+    def alpha(self) -> float:
+        """Angle of attack: equal to theta in level flight."""
+        return self.theta
+
+    @property
+    def body_velocity(self) -> np.ndarray:
+        v = self.condition.speed
+        return np.array([v * math.cos(self.theta), -v * math.sin(self.theta), 0.0])
+
+    @property
+    def position(self) -> np.ndarray:
+        """Centre of mass, launch frame (y = -depth)."""
+        return np.array([0.0, -self.condition.depth, 0.0])
+
+    @property
+    def wetted_length(self) -> float:
+        """Axial length of the afterbody in contact with the cavity wall, m."""
+        s = np.asarray(self.vehicle_params.station_s)
+        ds = self.vehicle_params.section_lengths()
+        return float(np.sum(ds[self.section_immersion > 0.0])) if s.size else 0.0
+
+    def vehicle_inputs(self) -> VehicleInputs:
+        return VehicleInputs.from_stations(self.delta_h, 0.0, self.sigma_c,
+                                           self.stations.copy(), thrust=self.thrust)
+
+    def initial_vehicle_params(self, base: VehicleParams | None = None) -> VehicleParams:
+        """`base` (default: the trim's) starting at this trim, thrust from the input."""
+        return dataclasses.replace(
+            base if base is not None else self.vehicle_params,
+            initial_position=tuple(self.position.tolist()),
+            initial_velocity=tuple(self.body_velocity.tolist()),
+            initial_attitude=(0.0, self.theta, 0.0), initial_omega=(0.0, 0.0, 0.0),
+            thrust_mode="input")
+
+    def to_dict(self) -> dict[str, Any]:
+        c = self.condition
+        return {
+            "speed_m_s": c.speed, "depth_m": c.depth,
+            "cavity_length_m": self.cavity_length, "sigma_c": self.sigma_c,
+            "mass_flow_kg_s": self.mass_flow,
+            "theta_rad": self.theta, "alpha_rad": self.alpha, "delta_h_rad": self.delta_h,
+            "thrust_N": self.thrust,
+            "cavitator_force_N": self.cavitator_force.tolist(),
+            "planing_force_N": self.planing_force.tolist(),
+            "planing_moment_N_m": self.planing_moment.tolist(),
+            "gravity_force_N": self.gravity_force.tolist(),
+            "wetted_sections": self.wetted_sections,
+            "wetted_length_m": self.wetted_length,
+            "section_immersion_m": self.section_immersion.tolist(),
+            "residual_acceleration_m_s2": self.acceleration.tolist(),
+            "residual_angular_acceleration_rad_s2": self.angular_acceleration.tolist(),
+            "evaluations": self.evaluations,
+            "tolerance": ACCELERATION_TOL,
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    def table(self) -> str:
+        """A readable summary."""
+        c = self.condition
+        rows = [
+            ("speed", f"{c.speed:.3f}", "m/s"),
+            ("depth (centre of mass)", f"{c.depth:.3f}", "m"),
+            ("cavity length", f"{self.cavity_length:.4f}", "m"),
+            ("cavity cavitation number sigma_c", f"{self.sigma_c:.5f}", ""),
+            ("ventilation mass flow", f"{self.mass_flow * 1e3:.3f}", "g/s"),
+            ("pitch theta = angle of attack", f"{self.theta * 1e3:.3f}",
+             f"mrad ({math.degrees(self.theta):.3f} deg)"),
+            ("rudder delta_h", f"{self.delta_h * 1e3:.3f}",
+             f"mrad ({math.degrees(self.delta_h):.3f} deg)"),
+            ("thrust", f"{self.thrust:.2f}", "N"),
+            ("cavitator force x, y", f"{self.cavitator_force[0]:.2f}, "
+             f"{self.cavitator_force[1]:.3f}", "N"),
+            ("planing force y", f"{self.planing_force[1]:.3f}", "N"),
+            ("planing moment z", f"{self.planing_moment[2]:.4f}", "N m"),
+            ("weight x, y", f"{self.gravity_force[0]:.3f}, {self.gravity_force[1]:.3f}",
+             "N"),
+            ("wetted sections", f"{self.wetted_sections}",
+             f"({self.wetted_length * 1e3:.1f} mm of afterbody)"),
+            ("largest |residual acceleration|",
+             f"{float(np.max(np.abs(self.acceleration))):.2e}", "m/s^2"),
+            ("largest |residual angular acceleration|",
+             f"{float(np.max(np.abs(self.angular_acceleration))):.2e}", "rad/s^2"),
+        ]
+        width = max(len(r[0]) for r in rows)
+        lines = [f"trim: straight and level flight (tolerance {ACCELERATION_TOL:g})"]
+        lines += [f"  {name:<{width}}  {value:>16}  {unit}" for name, value, unit in rows]
+        return "\n".join(lines)
+
+
+class _Evaluator:
+    """Accelerations of the vehicle in its steady cavity for a trial (theta, delta_h)."""
+
+    def __init__(self, condition: TrimCondition, vehicle: VehicleParams,
+                 cavity: CavityParams) -> None:
+        self.condition = condition
+        self.cavity_params = dataclasses.replace(cavity, initial_state="steady")
+        self.vehicle_params = dataclasses.replace(vehicle, thrust_mode="input")
+        self.model = VehicleModel(self.vehicle_params, kernels="numpy")
+        self.model.initialize()
+        self.evaluations = 0
+        v = condition.speed
+        y_cg = -condition.depth
+        x_c = vehicle.cg_s - vehicle.cavitator_s
+        p_inf = self.cavity_params.ambient_pressure(y_cg)  # at the centre of mass
+        if condition.sigma_c is not None:
+            self.sigma_c = float(condition.sigma_c)
+        else:
+            self.sigma_c = steady.sigma_for_length(float(condition.cavity_length),
+                                                   self.cavity_params)
+        self._x_c = x_c
+        self._p_inf_cg = p_inf
+        if p_inf - self.sigma_c * 0.5 * cavity.rho * v * v <= cavity.p_vapour:
+            raise NoTrimError(
+                f"sigma_c = {self.sigma_c:.4g} at {v} m/s and {condition.depth} m needs a "
+                f"cavity pressure below the vapour pressure: the natural cavity is already "
+                f"longer than asked (no ventilated cavity this short)")
+
+    def _state(self, theta: float) -> np.ndarray:
+        v = self.condition.speed
+        y = np.zeros(13)
+        y[1] = -self.condition.depth
+        y[3:6] = (v * math.cos(theta), -v * math.sin(theta), 0.0)
+        y[6:10] = quat_from_euler(0.0, theta, 0.0)
+        return y
+
+    def _set(self, theta: float, inputs: VehicleInputs) -> VehicleModel:
+        m = self.model
+        state = m.get_state()
+        state["y"] = self._state(theta)
+        m.set_state(state)
+        m.evaluate(inputs)
+        return m
+
+    def cavity(self, theta: float, delta_h: float) -> tuple[np.ndarray, CavityModel, float]:
+        """(station block (6, K), the cavity model, its mass flow) for the trial pose."""
+        m = self._set(theta, VehicleInputs.no_contact(self.vehicle_params, delta_h=delta_h,
+                                                       sigma=self.sigma_c))
+        pos = np.asarray(m.cavitator_position, dtype=float)
+        vel = np.asarray(m.cavitator_velocity, dtype=float)
+        force = np.asarray(m.cavitator_force, dtype=float)
+        p_inf = self.cavity_params.ambient_pressure(float(pos[1]))
+        mdot = steady.mass_flow(self.sigma_c, p_inf, self.condition.speed, self.cavity_params)
+        inputs = CavityInputs(cavitator_position=pos, cavitator_velocity=vel,
+                              attitude=np.array([0.0, theta, 0.0]), cavitator_force=force,
+                              ventilation_mass_flow=mdot)
+        cav = CavityModel(self.cavity_params, kernels="numpy")
+        cav.initialize(inputs)
+        geometry = cav.station_geometry(inputs)
+        if not np.all(geometry.inside):
+            raise NoTrimError(
+                f"the steady cavity ({cav.length:.3f} m) does not reach every body station: "
+                f"the body sticks out of its cavity")
+        block = np.vstack([getattr(geometry, f) for f in GEOMETRY_FIELDS])
+        return block, cav, mdot
+
+    def accelerations(self, theta: float, delta_h: float,
+                      ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, CavityModel, float]:
+        """(body acceleration, angular acceleration, thrust, stations, cavity, mass flow)
+        with the thrust that zeroes the axial acceleration."""
+        self.evaluations += 1
+        block, cav, mdot = self.cavity(theta, delta_h)
+        sigma = cav.sigma_c
+        m = self._set(theta, VehicleInputs.from_stations(delta_h, 0.0, sigma, block.copy(),
+                                                         thrust=0.0))
+        # the thrust acts along the body axis through the centre of mass, with no added
+        # mass on that axis: a_x is a_x(0) + T / m exactly
+        thrust = -self.vehicle_params.mass * float(m.acceleration[0])
+        m = self._set(theta, VehicleInputs.from_stations(delta_h, 0.0, sigma, block.copy(),
+                                                         thrust=thrust))
+        return (np.asarray(m.acceleration, dtype=float).copy(),
+                np.asarray(m.angular_acceleration, dtype=float).copy(), thrust, block, cav,
+                mdot)
+
+
+def initial_guess(condition: TrimCondition, vehicle: VehicleParams, sigma_c: float,
+                  ) -> tuple[float, float]:
+    """(theta, delta_h) from a two-force balance: the weight shared between the cavitator
+    and a planing force at the transom, the cavitator's normal force Cx q S_n sin(delta_h)
+    for small angles, and a pitch of a tail just touching a cavity whose half-width
+    clearance is (Dc - D)/2 over the distance from the cavitator to the transom. A
+    starting point for the root search only."""
+    w = vehicle.mass * vehicle.gravity
+    x_c = vehicle.cg_s - vehicle.cavitator_s
+    x_p = float(vehicle.station_s[-1]) - vehicle.cg_s
+    f_c = w * x_p / (x_c + x_p)
+    q = 0.5 * vehicle.rho * condition.speed ** 2
+    s_n = math.pi * vehicle.cavitator_diameter ** 2 / 4.0
+    cx = vehicle.cx0 * (1.0 + sigma_c)
+    delta_h = math.asin(min(1.0, f_c / (cx * q * s_n)))
+    d_c = vehicle.cavitator_diameter * math.sqrt(1.0 + cx / sigma_c)
+    clearance = max(0.5 * (d_c - vehicle.body_diameter), 1e-4)
+    theta = math.atan(clearance / (float(vehicle.station_s[-1]) - vehicle.cavitator_s))
+    return theta, delta_h
+
+
+_JACOBIAN_STEP = 1e-6
+"""Difference step of the Newton search, rad. The cavity's stations come from discrete
+slices, so the residual is smooth only on scales above about 1e-7 rad."""
+_MAX_STEP = 5e-3
+"""Largest change of theta or delta_h per Newton step, rad: a pitch far from the trim
+pushes the body out of its cavity, where the loads are not defined."""
+
+
+def _newton(residual: Any, x0: np.ndarray, max_iter: int = 60,
+            ) -> tuple[np.ndarray, str]:
+    """Damped Newton on two unknowns with a central-difference Jacobian, each step limited
+    to _MAX_STEP and halved until the residual norm falls."""
+    x = x0.copy()
+    r = residual(x)
+    for it in range(max_iter):
+        norm = float(np.max(np.abs(r)))
+        if norm <= 0.1 * ACCELERATION_TOL:
+            return x, f"converged in {it} Newton steps"
+        jac = np.empty((2, 2))
+        for k in range(2):
+            e = np.zeros(2)
+            e[k] = _JACOBIAN_STEP
+            jac[:, k] = (residual(x + e) - residual(x - e)) / (2.0 * _JACOBIAN_STEP)
+        try:
+            step = -np.linalg.solve(jac, r)
+        except np.linalg.LinAlgError:
+            return x, "singular Jacobian (the loads do not depend on pitch and rudder here)"
+        biggest = float(np.max(np.abs(step)))
+        if biggest > _MAX_STEP:
+            step *= _MAX_STEP / biggest
+        for _ in range(30):
+            trial = x + step
+            r_trial = residual(trial)
+            if float(np.max(np.abs(r_trial))) < norm:
+                x, r = trial, r_trial
+                break
+            step *= 0.5
+        else:
+            return x, "no step reduces the residual (a local minimum of the imbalance)"
+    return x, f"no convergence in {max_iter} Newton steps"
+
+
+def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
+               cavity: CavityParams | None = None, guess: tuple[float, float] | None = None,
+               ) -> TrimPoint:
+    """Steady level flight for `condition` (see the module docstring); NoTrimError when
+    none exists or the search does not converge to ACCELERATION_TOL."""
+    vp = vehicle if vehicle is not None else VehicleParams()
+    cp = cavity if cavity is not None else CavityParams(station_s=tuple(vp.station_s),
+                                                        body_length=vp.body_length)
+    ev = _Evaluator(condition, vp, cp)
+    start = guess if guess is not None else initial_guess(condition, vp, ev.sigma_c)
+    failures: list[str] = []
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        try:
+            acc, ang, *_ = ev.accelerations(float(x[0]), float(x[1]))
+        except ModelValidityError as exc:
+            failures.append(str(exc))
+            return np.array([1e3, 1e3])
+        return np.array([acc[1], ang[2]])
+
+    x, message = _newton(residual, np.asarray(start, dtype=float))
+    theta, delta_h = (float(v) for v in x)
+    try:
+        acc, ang, thrust, block, cav, mdot = ev.accelerations(theta, delta_h)
+    except ModelValidityError as exc:
+        raise NoTrimError(f"no steady level flight at {condition}: {exc}") from exc
+    worst = max(float(np.max(np.abs(acc))), float(np.max(np.abs(ang))))
+    if not worst <= ACCELERATION_TOL:
+        why = f"; last model error: {failures[-1]}" if failures else ""
+        raise NoTrimError(
+            f"no steady level flight found at {condition.speed} m/s, depth "
+            f"{condition.depth} m: the search stopped at theta = {theta * 1e3:.3f} mrad, "
+            f"delta_h = {delta_h * 1e3:.3f} mrad with residual accelerations "
+            f"{acc[1]:.3g} m/s^2 (normal) and {ang[2]:.3g} rad/s^2 (pitch) "
+            f"({message}){why}")
+    m = ev.model
+    return TrimPoint(
+        condition=condition, theta=theta, delta_h=delta_h, thrust=thrust,
+        sigma_c=cav.sigma_c, mass_flow=mdot, cavity_length=cav.length,
+        cavitator_force=np.asarray(m.cavitator_force, dtype=float).copy(),
+        planing_force=np.asarray(m.planing_force, dtype=float).copy(),
+        planing_moment=np.asarray(m.planing_moment, dtype=float).copy(),
+        gravity_force=np.asarray(m.gravity_force, dtype=float).copy(),
+        wetted_sections=int(m.wetted_sections),
+        section_immersion=np.asarray(m.section_immersion, dtype=float).copy(),
+        acceleration=acc, angular_acceleration=ang, stations=block,
+        evaluations=ev.evaluations, vehicle_params=ev.vehicle_params,
+        cavity_params=ev.cavity_params)
+
+
+SCHEDULE_DEPTH = 10.0
+"""Depth, m, at which the trim schedule is solved. With the cavity given by its length the
+trim does not depend on depth (the cavity's shape is set by sigma_c, the axis drift by g and
+V), which the tests check; 10 m keeps the natural cavity shorter than every length of the
+table over its speeds."""
+
+
+SCHEDULE_SPEEDS = (55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0)
+SCHEDULE_LENGTHS = (1.6, 1.8, 2.0, 2.2, 2.4)
+"""The default grid: the paper's speed envelope, and cavity lengths from the shortest one
+the body fits in (at 1.6 m the forebody clears the cavity wall by a few millimetres) up."""
+
+
+def trim_schedule(speeds: tuple[float, ...] = SCHEDULE_SPEEDS,
+                  lengths: tuple[float, ...] = SCHEDULE_LENGTHS,
+                  vehicle: VehicleParams | None = None, cavity: CavityParams | None = None,
+                  ) -> dict[str, Any]:
+    """Trim pitch, rudder and thrust over a grid of speeds (m/s) and cavity lengths (m):
+    the table a depth controller interpolates for its trim feed-forward."""
+    theta = np.empty((len(speeds), len(lengths)))
+    delta_h = np.empty_like(theta)
+    thrust = np.empty_like(theta)
+    guess: tuple[float, float] | None = None
+    for i, v in enumerate(speeds):
+        for j, length in enumerate(lengths):
+            point = solve_trim(TrimCondition(float(v), SCHEDULE_DEPTH, float(length)),
+                               vehicle, cavity, guess=guess)
+            theta[i, j], delta_h[i, j], thrust[i, j] = point.theta, point.delta_h, point.thrust
+            guess = (point.theta, point.delta_h)
+        guess = (float(theta[i, 0]), float(delta_h[i, 0]))
+    return {"speed_m_s": [float(v) for v in speeds],
+            "cavity_length_m": [float(v) for v in lengths], "depth_m": SCHEDULE_DEPTH,
+            "theta_rad": theta.tolist(), "delta_h_rad": delta_h.tolist(),
+            "thrust_N": thrust.tolist()}
