@@ -14,6 +14,7 @@ maps to roles. Definitions (also in docs/master.md):
 - steady-state error: mean |command - response| over the last 10 % of the run;
 - cavity length mean and maximum deviation |L - L_ref|: over t >= start + 0.5 s (the start
   transient of the cavity is excluded);
+- speed maximum deviation |V - V_command|: over t >= start + 0.5 s, like the cavity length;
 - peak magnitude: max over time of the Euclidean norm of the given components.
 """
 
@@ -37,9 +38,11 @@ ROLES: dict[str, str] = {
     "mass_flow": "ventilation mass flow, kg/s",
     "planing_force": "planing normal force component(s), N (a name or a list)",
     "planing_moment": "planing moment component(s), N.m (a name or a list)",
+    "speed": "vehicle speed, m/s",
+    "speed_ref": "speed command, m/s (variable or number)",
 }
 METRIC_OPTIONS: dict[str, float] = {
-    "transient_s": 0.5,      # cavity metrics start this long after the start time
+    "transient_s": 0.5,      # cavity and speed metrics start this long after the start
     "final_fraction": 0.1,   # steady-state error window: last fraction of the run
     "settling_band": 0.02,   # settling band, fraction of the step size
 }
@@ -221,6 +224,10 @@ def compute_metrics(time: np.ndarray, get: Callable[[str], np.ndarray | None],
         length_ref = signal("cavity_length_ref")
         if length_ref is not None:
             out["cavity_length_max_dev_m"] = max_abs_deviation(t, length, length_ref, t_from)
+    speed, speed_ref = signal("speed"), signal("speed_ref")
+    if isinstance(speed, np.ndarray) and speed_ref is not None and t.size:
+        out["speed_max_dev_m_s"] = max_abs_deviation(t, speed, speed_ref,
+                                                     float(t[0]) + opts["transient_s"])
     force = signals("planing_force")
     if force is not None:
         out["planing_force_peak_N"] = peak_magnitude(*force)

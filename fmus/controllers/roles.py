@@ -41,10 +41,23 @@ DEPTH_OUTPUTS = (
     Var("theta_ref", "output", "rad", "pitch angle command for the pitch loop"),
 )
 
+SPEED_INPUTS = (
+    Var("speed", "input", "m/s", "measured vehicle speed", 70.0, min=1.0, max=500.0),
+    Var("speed_command", "input", "m/s", "speed to hold", 70.0, min=1.0, max=500.0),
+    Var("sigma", "input", "1", "cavitation number of the cavity (for the drag Cx)", 0.035,
+        min=0.0, max=10.0),
+    Var("theta", "input", "rad", "measured pitch angle (for the weight's axial component)",
+        0.0, min=-3.2, max=3.2),
+)
+SPEED_OUTPUTS = (
+    Var("thrust", "output", "N", "axial thrust of the propulsion"),
+)
+
 ROLES = {
     "ventilation": (VENTILATION_INPUTS, VENTILATION_OUTPUTS),
     "pitch": (PITCH_INPUTS, PITCH_OUTPUTS),
     "depth": (DEPTH_INPUTS, DEPTH_OUTPUTS),
+    "speed": (SPEED_INPUTS, SPEED_OUTPUTS),
 }
 
 

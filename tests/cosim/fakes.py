@@ -148,6 +148,8 @@ CONTRACT = {
         ("pi.integral", "output", "Real", "", None)]),
     "VentilationConstant.fmu": lambda: role_variables("ventilation", [
         ("mass_flow", "parameter", "Real", "kg/s", 0.0005)]),
+    "SpeedHold.fmu": lambda: role_variables("speed", [
+        ("thrust_command", "output", "Real", "N", None)]),
 }
 
 
