@@ -27,6 +27,7 @@ import fmus
 from fmus.common import native
 from fmus.common.fmu_base import BUILD_STAMP_FILE
 
+from . import loader
 from .catalog import CATALOG, FmuSpec
 
 PACKAGE_DIR = Path(fmus.__file__).resolve().parent
@@ -90,7 +91,8 @@ def source_hash(item: FmuSpec) -> str:
     """Hash of everything that goes into the FMU: package sources, resources, tools."""
     digest = hashlib.sha256()
     digest.update(json.dumps([item.name, item.module, item.resources, item.kernels, native.CFLAGS,
-                              metadata.version("pythonfmu"), _version()]).encode())
+                              metadata.version("pythonfmu"), _version(),
+                              loader.fingerprint()]).encode())
     for path in _package_files():
         digest.update(str(path.relative_to(PACKAGE_DIR)).encode())
         digest.update(path.read_bytes())
@@ -153,7 +155,12 @@ def _bundle_kernels(item: FmuSpec, bundle: Path) -> list[str]:
 
 
 def build_fmu(item: FmuSpec, out_dir: Path, force: bool = False) -> BuildResult:
-    """Build one FMU into `out_dir/<name>.fmu` (atomically); skip it when up to date."""
+    """Build one FMU into `out_dir/<name>.fmu`; skip it when up to date.
+
+    The FMU is written under a name of its own in `out_dir` and renamed into place, so
+    concurrent builds into one folder never see each other's half-written files: each
+    leaves a complete FMU, and the last rename wins. On Linux with a C compiler its
+    binary is the loader (cosim/loader) in front of pythonfmu's library."""
     from pythonfmu import FmuBuilder
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -171,10 +178,30 @@ def build_fmu(item: FmuSpec, out_dir: Path, force: bool = False) -> BuildResult:
                 canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         finally:
             _forget_stage_modules(script.stem, _private_name(item, digest))
-        partial = target.with_suffix(".fmu.partial")
-        shutil.copy2(built, partial)
-        os.replace(partial, target)
+        fd, partial = tempfile.mkstemp(prefix=f".{item.name}.", suffix=".fmu.partial",
+                                       dir=out_dir)
+        os.close(fd)
+        try:
+            front = loader.compiled_loader()
+            if front is None:
+                shutil.copy2(built, partial)
+            else:
+                loader.install(Path(built), _model_identifier(Path(built)), front,
+                               Path(partial))
+            os.chmod(partial, 0o644)  # mkstemp makes it private; an FMU is a plain file
+            os.replace(partial, target)
+        finally:
+            if os.path.exists(partial):
+                os.unlink(partial)
     return BuildResult(item, target, rebuilt=True)
+
+
+def _model_identifier(fmu: Path) -> str:
+    """The co-simulation model identifier of a built FMU (its binaries' file name)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    return md.coSimulation.modelIdentifier
 
 
 def build_all(out_dir: Path, names: list[str] | None = None, include_testing: bool = False,

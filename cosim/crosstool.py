@@ -4,8 +4,9 @@
   libcosimpy) with its fixed-step algorithm; `run_fmpy_reference` runs the same system
   in a hand-written FMPy loop with libcosim's algorithm order, for comparison.
 - `run_in_ecos` runs an FMU or SSP in ecospy's `ecos` command line: a C++ process with
-  no Python of its own, into which our pythonfmu FMUs embed Python (`ecos_environment`
-  is the LD_PRELOAD recipe that makes this work).
+  no Python of its own, into which our FMUs embed Python: their binary (cosim/loader)
+  loads libpython itself, no LD_PRELOAD needed (`ecos_environment(preload=True)` is the
+  recipe for FMUs built without the loader).
 - `fmutool_check` is fmu-manipulation-toolbox's `fmutool -check` through its Python API.
 - `SspSystem` / `write_ssp` write a minimal SSP 1.0 (SystemStructure.ssd, FMUs in
   resources/, parameters as an inline parameter set named "initial"), for the tests
@@ -22,7 +23,6 @@ import shutil
 import stat
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import zipfile
 from collections.abc import Mapping, Sequence
@@ -32,6 +32,8 @@ from typing import Any
 from xml.etree.ElementTree import Element, ElementTree, SubElement, indent, register_namespace
 
 import numpy as np
+
+from .loader import libpython_path
 
 PARAMETER_SET = "initial"
 """Name of the inline parameter set `write_ssp` writes (ecos applies it by this name)."""
@@ -284,29 +286,24 @@ class EcosRun:
     output: str
 
 
-def libpython_path() -> Path | None:
-    """The shared libpython of this interpreter (LIBDIR/INSTSONAME), or None if static."""
-    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
-    if not libdir or not soname:
-        return None
-    path = Path(libdir) / soname
-    return path if path.exists() and ".so" in path.name else None
+def ecos_environment(base: Mapping[str, str] | None = None,
+                     preload: bool = False) -> dict[str, str]:
+    """Environment in which a non-Python host runs our FMUs with this interpreter.
 
-
-def ecos_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment in which a non-Python host can run our pythonfmu FMUs.
-
-    pythonfmu's binary does not link libpython (it uses the host's), so a C/C++ host needs
-    it preloaded; the embedded interpreter then finds its prefix, hence numpy, through the
-    first `python` on PATH (a venv's pyvenv.cfg is read); a PYTHONHOME pointing at a venv
-    breaks that, so it is dropped.
+    The FMUs' loader embeds the `python3` first on PATH (else the one that built them),
+    so this interpreter's folder goes first on PATH; a PYTHONHOME pointing at a venv
+    would send the embedded interpreter elsewhere, so it is dropped. `preload=True` adds
+    the LD_PRELOAD of libpython that an FMU with pythonfmu's plain binary (built without
+    a C compiler) needs: that binary does not link libpython.
     """
     env = dict(os.environ if base is None else base)
     lib = libpython_path()
     if lib is None:
         raise EcosError("this Python has no shared libpython (built without "
                         "--enable-shared): a non-Python host cannot embed it")
-    env["LD_PRELOAD"] = os.pathsep.join(x for x in (str(lib), env.get("LD_PRELOAD", "")) if x)
+    if preload:
+        env["LD_PRELOAD"] = os.pathsep.join(
+            x for x in (str(lib), env.get("LD_PRELOAD", "")) if x)
     env["PATH"] = os.pathsep.join(
         x for x in (str(Path(sys.executable).parent), env.get("PATH", "")) if x)
     home = env.get("PYTHONHOME")
@@ -359,7 +356,8 @@ def ecos_unavailable_reason() -> str | None:
 
 
 def run_in_ecos(path: Path, stop: float, step: float, parameter_set: str | None = None,
-                workdir: Path | None = None, timeout: float = 300.0) -> EcosRun:
+                workdir: Path | None = None, timeout: float = 300.0,
+                preload: bool = False) -> EcosRun:
     """Run an FMU or SSP in the `ecos` command line (a C++ process) from t = 0 to `stop`.
 
     Results are keyed "instance.variable" as ecos names them (a lone FMU's instance is
@@ -384,7 +382,7 @@ def run_in_ecos(path: Path, stop: float, step: float, parameter_set: str | None 
                "-l", "warn"]  # no progress lines
     if parameter_set:
         command += ["--parameterSet", parameter_set]
-    env = ecos_environment()
+    env = ecos_environment(preload=preload)
     try:
         proc = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True,
                               timeout=timeout, errors="replace")

@@ -35,7 +35,6 @@ from cosim.crosstool import (
     SspSystem,
     ecos_unavailable_reason,
     fmutool_check,
-    libpython_path,
     run_fmpy_reference,
     run_in_ecos,
     run_ssp_libcosim,
@@ -234,7 +233,7 @@ def test_ecos_runs_the_ssp_in_a_non_python_host(chain_ssp: Path, reference,
     run = run_in_ecos(chain_ssp, STOP, STEP, parameter_set=PARAMETER_SET, workdir=tmp_path)
     with open(run.command[0], "rb") as f:
         assert f.read(4) == b"\x7fELF"  # a native program, not a Python interpreter
-    assert str(libpython_path()) in run.env["LD_PRELOAD"]
+    assert "LD_PRELOAD" not in run.env  # the FMUs' own binary loads libpython
     assert run.csv_path is not None and run.csv_path.exists()
     np.testing.assert_allclose(run.results["time"], reference["time"], atol=1e-9)
     for name in CHAIN_OUTPUTS:
