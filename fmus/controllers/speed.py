@@ -181,6 +181,10 @@ class SpeedHold:
         self.params = replace(base, **overrides)
         p = self.params
         self._tracking_time = default_tracking_time(p.kp, p.ki, p.tracking_time)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the state after construction: at rest at the design point, level."""
         self.start(speed=DESIGN_SPEED, speed_command=DESIGN_SPEED, sigma=DESIGN_SIGMA,
                    theta=0.0)
 

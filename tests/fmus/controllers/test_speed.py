@@ -220,3 +220,12 @@ def test_state_round_trip():
     assert a == b and law.signals() == other.signals()
     with pytest.raises(ValueError, match="state keys"):
         other.set_state({"thrust": np.array(1.0)})
+
+
+def test_reset_returns_to_the_state_after_construction():
+    law = SpeedHold(max_thrust=2500.0)
+    fresh = law.signals()
+    law.start(speed=60.0, speed_command=70.0, sigma=0.1, theta=0.2)
+    fly(law, 0.2, speed=60.0, sigma=0.1, theta=0.2)
+    law.reset()
+    assert law.signals() == fresh
