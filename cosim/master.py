@@ -19,18 +19,25 @@ all.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
+import shutil
+import signal
 import sys
+import tempfile
+import threading
 import time as _time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
-from .results import Result
+from .results import Result, SampleSpool
 from .slave import Slave, open_slave
 from .system import System, load_system, start_value
 
@@ -247,12 +254,16 @@ class _Plan:
 def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
                        start: float, h: float, sig_lo: int, sig_hi: int,
                        sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
-                       rec_every: int, row: int, rec_reads: list[Any] | None = None) -> int:
+                       rec_every: int, row: int, rec_reads: list[Any] | None = None,
+                       stop: list[int] | None = None) -> int:
     take = buf.take
     reads = rec_reads or ()
+    stop = stop or [0]
     k = k0
     try:
         for k in range(k0, k1):
+            if stop[0]:
+                raise _Interrupted(k)
             t = start + k * h
             for (ci, every, dt, handle, set_real, do_step, get_real, src, in_np, in_vr,
                  n_in, in_c, out_vr, n_out, out_c, extra_in, extra_out) in rows:
@@ -284,7 +295,7 @@ def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: 
                     read(k)
                 take(rec_index, None, rec[row], "clip")
                 row += 1
-    except _StepFailure as failure:
+    except (_StepFailure, _Interrupted) as failure:
         failure.row = row
         raise
     except KeyboardInterrupt:
@@ -297,12 +308,16 @@ def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: 
 def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
                  start: float, h: float, sig_lo: int, sig_hi: int,
                  sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
-                 rec_every: int, row: int, rec_reads: list[Any] | None = None) -> int:
+                 rec_every: int, row: int, rec_reads: list[Any] | None = None,
+                 stop: list[int] | None = None) -> int:
     take = buf.take
     reads = rec_reads or ()
+    stop = stop or [0]
     k = k0
     try:
         for k in range(k0, k1):
+            if stop[0]:
+                raise _Interrupted(k)
             t = start + k * h
             # every input from the previous macro step's outputs: set all before any get
             for (ci, every, _dt, handle, set_real, _ds, _gr, src, in_np, in_vr, n_in, in_c,
@@ -343,7 +358,7 @@ def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
                     read(k)
                 take(rec_index, None, rec[row], "clip")
                 row += 1
-    except _StepFailure as failure:
+    except (_StepFailure, _Interrupted) as failure:
         failure.row = row
         raise
     except KeyboardInterrupt:
@@ -353,18 +368,68 @@ def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
     return row
 
 
+# ---------------------------------------------------------------------------- signals
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                     if hasattr(signal, name))
+"""The signals that stop a run at the next step boundary instead of killing the process."""
+
+_stop_request = [0]  # the signal number that asked to stop, 0 while none did
+_handlers_depth = [0]
+
+
+def _request_stop(signum: int, _frame: Any) -> None:
+    # only a flag: the handler runs wherever the main thread is, FMU code included, and an
+    # exception raised there would be fmi2Fatal to the FMU (pythonfmu)
+    if not _stop_request[0]:
+        _stop_request[0] = signum
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[list[int]]:
+    """While active, SIGINT, SIGTERM and SIGHUP only ask the running simulation to stop.
+
+    `simulate` stops at the next step boundary, frees every FMU and returns what it
+    recorded with status "interrupted" (`Result.stop_signal` says which signal). Nested
+    uses share one request; the previous handlers come back when the outermost ends. Off
+    the main thread (where Python cannot install handlers) nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield _stop_request
+        return
+    if _handlers_depth[0] == 0:
+        _stop_request[0] = 0
+        previous = {sig: signal.signal(sig, _request_stop) for sig in STOP_SIGNALS}
+    _handlers_depth[0] += 1
+    try:
+        yield _stop_request
+    finally:
+        _handlers_depth[0] -= 1
+        if _handlers_depth[0] == 0:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
+def exit_status_of_signal(signum: int) -> int:
+    """The shell's exit status for a process stopped by `signum`: 128 + its number."""
+    return 128 + int(signum)
+
+
 # ---------------------------------------------------------------------------- simulate
 def _format_time(t: float) -> str:
     return f"{t:.10g}"
 
 
 def simulate(system: System | str | Path, *, progress: bool | None = None,
-             **load_kwargs: Any) -> Result:
+             spool_dir: str | Path | None = None, **load_kwargs: Any) -> Result:
     """Run a system (or load one first with `load_system(system, **load_kwargs)`).
 
     Never raises for a failure of an FMU: the run stops, every FMU is terminated and freed,
     and the Result holds the samples up to the failure with `status` "discard at t=..." or
-    "error at t=...", the failing component and its logged message. `progress` shows a
+    "error at t=...", the failing component and its logged message. SIGINT, SIGTERM and
+    SIGHUP stop it the same way at the next step boundary, with status "interrupted" (see
+    `stop_on_signals`). The samples are spooled to a file in `spool_dir` (default: the
+    temporary folder) in blocks, so memory does not grow with the run; the FMUs are
+    extracted into one temporary folder, removed on every way out. `progress` shows a
     progress bar (default: when stderr is a terminal).
     """
     if not isinstance(system, System):
@@ -373,7 +438,12 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
         raise TypeError("load options apply to a system file, not to a loaded System")
     if progress is None:
         progress = sys.stderr.isatty()
+    with stop_on_signals() as stop:
+        return _simulate(system, progress, spool_dir, stop)
 
+
+def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
+              stop: list[int]) -> Result:
     n, h, start = system.n_steps, system.step, system.start_time
     rec_every = system.output_every
     layout = _Layout(system)
@@ -384,26 +454,36 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
         buf[layout.slot[s.name]] = s.value_at(start)
     for s in layout.varying:
         buf[layout.slot[s.name]] = s.value_at(start)
-    n_rows = n // rec_every + 1
-    rec = np.full((n_rows, len(system.record)), np.nan)
+    # one block of samples in memory (at most one per macro step of a chunk, plus t=start),
+    # column 0 the time, written at each flush; the blocks go to the spool file
+    spool = SampleSpool(len(system.record), _CHUNK + 1, start, rec_every * h, spool_dir)
+    rec = spool.values
     row = 0
     failure: _Failure | None = None
     slaves: dict[str, Slave] = {}
     plans: list[_Plan] = []
     clock = _time.perf_counter()
+    k_reached = 0
+    work = Path(tempfile.mkdtemp(prefix="supercav-run-"))
     try:
         for name in system.order:
+            if stop[0]:
+                raise _Interrupted(0)
+            fmu_path = system.components[name].fmu
             try:
-                slaves[name] = open_slave(system.components[name].fmu, instance_name=name)
+                unzip = work / name
+                extract(str(fmu_path), unzipdir=str(unzip))
+                slaves[name] = open_slave(fmu_path, instance_name=name, unzip_dir=unzip)
             except Exception as err:  # FMPy raises plain exceptions for a bad binary
                 failure = _Failure(f"error at t={_format_time(start)}", name,
-                                   f"could not instantiate {system.components[name].fmu.name}"
-                                   f": {err}")
+                                   f"could not instantiate {fmu_path.name}: {err}")
                 break
         if failure is None:
             for index, name in enumerate(system.order):
                 plans.append(_Plan(index, name, slaves[name], system, layout, buf))
             failure = _initialize(system, slaves, plans, layout, buf)
+        if failure is None and stop[0]:
+            raise _Interrupted(0)
         if failure is None:
             rec_index = layout.record_index
             buf.take(rec_index, None, rec[0], "clip")
@@ -420,7 +500,10 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
                         times = start + np.arange(k0 + 1, k1 + 1) * h
                         block = np.column_stack([s.evaluate(times) for s in layout.varying])
                     row = loop(rows, buf, k0, k1, n, start, h, layout.sig_lo, layout.sig_hi,
-                               block, rec, rec_index, rec_every, row, rec_reads)
+                               block, rec, rec_index, rec_every, row, rec_reads, stop)
+                    spool.flush(row)
+                    row = 0
+                    k_reached = k1
                     if bar is not None:
                         bar.update(k1 - k0)
             finally:
@@ -435,18 +518,21 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
         failure = _Failure(f"{label} at t={_format_time(t)}", name, message)
     except _Interrupted as err:
         row = err.row
-        failure = _Failure(f"interrupted at t={_format_time(start + err.k * h)}", None,
-                           "interrupted by the user")
+        k_reached = err.k
+        failure = _interrupted(stop[0], start + err.k * h)
+    except BaseException:
+        spool.discard()
+        raise
     finally:
         for slave in slaves.values():
             try:
                 slave.free()
             except Exception:  # one FMU failing to free must not keep the others alive
                 pass
+        shutil.rmtree(work, ignore_errors=True)
     wall = _time.perf_counter() - clock
-
-    times = start + (np.arange(row) * rec_every) * h
-    values = {name: np.ascontiguousarray(rec[:row, j]) for j, name in enumerate(system.record)}
+    spool.flush(row)
+    times, values = spool.finish(system.record)
     units = {name: system.unit_of(name) for name in system.record}
     return Result(time=times, values=values, units=units,
                   status="ok" if failure is None else failure.status,
@@ -454,7 +540,19 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
                   failed_component=None if failure is None else failure.component,
                   name=system.name, roles=dict(system.roles),
                   metric_options=dict(system.metric_options), wall_time=wall,
-                  steps=n if failure is None else None)
+                  steps=n if failure is None else (
+                      k_reached if failure.status == "interrupted" else None),
+                  stop_signal=(stop[0] or None) if failure is not None
+                  and failure.status == "interrupted" else None)
+
+
+def _interrupted(signum: int, t: float) -> _Failure:
+    try:
+        what = signal.Signals(signum).name if signum else "the user (KeyboardInterrupt)"
+    except ValueError:
+        what = f"signal {signum}"
+    return _Failure("interrupted", None, f"interrupted by {what} at t={_format_time(t)} s: "
+                                         "the samples up to there are kept")
 
 
 def _progress_bar(enabled: bool, total: int, name: str) -> Any:
@@ -524,6 +622,10 @@ def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
             plan.read_outputs(0)
         except _StepFailure as err:
             return failed(plan.name, err)
+        # an FMU that knows it cannot initialise (a parameter out of its range) says so
+        # when its outputs are first read: it, not the FMU it feeds, is the one to blame
+        if (failure := failed(plan.name)) is not None:
+            return failure
     previous = buf.copy()
     for _ in range(INIT_SWEEPS):
         for plan in plans:
@@ -534,6 +636,8 @@ def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
                 plan.read_outputs(0)
             except (FMICallException, _StepFailure) as err:
                 return failed(name, err)
+            if (failure := failed(name)) is not None:
+                return failure
         if np.array_equal(buf, previous, equal_nan=True):
             break
         previous = buf.copy()

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -20,6 +22,71 @@ from typing import IO, Any
 import numpy as np
 
 from .files import atomic_write, atomic_write_text
+
+IN_MEMORY_BYTES = 256 * 2**20
+"""Recorded samples up to this size are loaded into memory when a run ends; a larger record
+stays in its (unlinked) spool file, mapped read-only, and is read as it is used."""
+
+CSV_BLOCK_ROWS = 65536
+"""Rows formatted at a time when writing a CSV (memory stays bounded for any record)."""
+
+
+class SampleSpool:
+    """The samples of a run, recorded block by block into a file.
+
+    The master writes each sample into `values[row]` (a view of one block: a row per
+    sample, a column per recorded name); `flush(rows)` appends the block's first `rows`
+    rows, with the sample times (`start + i * interval`, i counted from the first sample)
+    in column 0, to the spool file. So memory is one block whatever the run's length.
+    `finish` gives the time and the columns: in memory when small (the file removed),
+    else mapped from the file, which is unlinked at once (POSIX keeps a mapped file's
+    data until the mapping goes) so that nothing is left behind on any way out.
+    """
+
+    def __init__(self, n_columns: int, block_rows: int, start: float, interval: float,
+                 folder: str | Path | None = None) -> None:
+        self.n_columns = n_columns
+        self.block = np.full((block_rows, n_columns + 1), np.nan)
+        self.values = self.block[:, 1:]
+        self.start, self.interval = start, interval
+        self.rows = 0
+        fd, name = tempfile.mkstemp(prefix="supercav-samples-", suffix=".f8",
+                                    dir=None if folder is None else str(folder))
+        self.path = Path(name)
+        self._file: Any = os.fdopen(fd, "wb")
+
+    def flush(self, rows: int) -> None:
+        if rows <= 0 or self._file is None:
+            return
+        block = self.block[:rows]
+        block[:, 0] = self.start + (np.arange(self.rows, self.rows + rows) * self.interval)
+        self._file.write(block.tobytes())
+        self.rows += rows
+
+    def finish(self, names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(time, {name: column}) of everything flushed; the spool file is gone after."""
+        self._file.close()
+        self._file = None
+        shape = (self.rows, self.n_columns + 1)
+        try:
+            if self.rows * shape[1] * 8 <= IN_MEMORY_BYTES:
+                data = np.fromfile(self.path, dtype=np.float64).reshape(shape).T.copy()
+                columns = list(data)
+            else:
+                mapped = np.memmap(self.path, dtype=np.float64, mode="r", shape=shape)
+                columns = [mapped[:, j] for j in range(shape[1])]
+        finally:
+            self.discard()
+        return columns[0], dict(zip(names, columns[1:], strict=True))
+
+    def discard(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        try:
+            self.path.unlink()
+        except FileNotFoundError:
+            pass
 
 
 def units_path(csv_path: str | Path) -> Path:
@@ -43,6 +110,8 @@ class Result:
     metric_options: dict[str, float] = field(default_factory=dict)
     wall_time: float | None = None
     steps: int | None = None
+    stop_signal: int | None = None
+    """The signal that interrupted the run (status "interrupted"), else None."""
 
     @property
     def ok(self) -> bool:
@@ -121,12 +190,12 @@ class Result:
             if '"' in n or "," in n:
                 raise ValueError(f"cannot write {n!r} to CSV: a name with a comma or quote")
         columns = [self.time] + [self.values[n] for n in names]
-        data = np.column_stack(columns) if len(self.time) else np.zeros((0, len(columns)))
 
         def write(handle: IO[str]) -> None:
             handle.write(",".join(f'"{n}"' for n in ["time", *names]) + "\n")
-            for row in data.tolist():
-                handle.write(",".join(map(repr, row)) + "\n")
+            for a in range(0, len(self.time), CSV_BLOCK_ROWS):
+                data = np.column_stack([c[a:a + CSV_BLOCK_ROWS] for c in columns])
+                handle.writelines(",".join(map(repr, row)) + "\n" for row in data.tolist())
 
         atomic_write(path, write)
         if units:

@@ -8,11 +8,12 @@ reported with the FMU's own words rather than "fmi2DoStep failed with status 2".
 from __future__ import annotations
 
 import shutil
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fmpy import extract, read_model_description
+from fmpy import extract, platform, read_model_description, sharedLibraryExtension
 from fmpy.fmi2 import (
     FMU2Slave,
     calloc,
@@ -92,6 +93,52 @@ class Slave:
                 shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
 
+class FMULoadError(RuntimeError):
+    """An FMU's binary is damaged, or instantiating it failed; the message says why."""
+
+
+def check_binary(library: Path) -> None:
+    """Raise FMULoadError if the shared library cannot be mapped whole.
+
+    The dynamic loader maps a library's segments without reading them: a truncated file
+    loads, and the first access past its end kills the process with SIGBUS. So the ELF
+    header, every loadable segment and the section table must lie within the file before
+    it is handed to the loader. Other formats (PE, Mach-O) are left to the loader.
+    """
+    try:
+        size = library.stat().st_size
+        with open(library, "rb") as handle:
+            head = handle.read(64)
+            if head[:4] != b"\x7fELF":
+                if sharedLibraryExtension == ".so":
+                    raise FMULoadError(f"{library.name} is not an ELF shared library "
+                                       f"({size} bytes, starting {head[:4]!r})")
+                return
+            if len(head) < 64 or head[4] != 2:
+                raise FMULoadError(f"{library.name} is not a 64-bit ELF library ({size} bytes)")
+            endian = "<" if head[5] == 1 else ">"
+            (phoff, shoff) = struct.unpack_from(endian + "QQ", head, 32)
+            (phentsize, phnum, shentsize, shnum) = struct.unpack_from(endian + "HHHH", head, 54)
+            if phoff + phentsize * phnum > size or (shnum and shoff + shentsize * shnum > size):
+                raise FMULoadError(f"{library.name} is truncated: its headers end past its "
+                                   f"{size} bytes")
+            handle.seek(phoff)
+            table = handle.read(phentsize * phnum)
+    except OSError as err:
+        raise FMULoadError(f"cannot read {library.name}: {err}") from None
+    for k in range(phnum):
+        p_type, _flags, offset, _vaddr, _paddr, filesz = struct.unpack_from(
+            endian + "IIQQQQ", table, k * phentsize)
+        if p_type == 1 and offset + filesz > size:  # PT_LOAD
+            raise FMULoadError(f"{library.name} is truncated: a segment ends at byte "
+                               f"{offset + filesz}, the file has {size}")
+
+
+def _binary_path(unzip: Path, md: ModelDescription) -> Path:
+    return (unzip / "binaries" / platform
+            / (md.coSimulation.modelIdentifier + sharedLibraryExtension))
+
+
 def open_slave(path: str | Path, instance_name: str | None = None,
                unzip_dir: str | Path | None = None, logging_on: bool = True) -> Slave:
     """Extract and instantiate an FMI 2.0 co-simulation FMU; the caller sets it up."""
@@ -103,6 +150,16 @@ def open_slave(path: str | Path, instance_name: str | None = None,
         raise ValueError(f"{path.name} is not a co-simulation FMU")
     owns = unzip_dir is None
     unzip = Path(unzip_dir) if unzip_dir else Path(extract(str(path)))
+    library = _binary_path(unzip, md)
+    try:
+        if not library.is_file():
+            raise FMULoadError(f"{path.name} has no binary for this platform "
+                               f"(binaries/{platform}/{library.name})")
+        check_binary(library)
+    except FMULoadError:
+        if owns:
+            shutil.rmtree(unzip, ignore_errors=True)
+        raise
     slave = Slave(path=path, description=md, fmu=None, unzip_dir=unzip,
                   vr={v.name: v.valueReference for v in md.modelVariables}, _owns_unzip=owns)
 
@@ -120,9 +177,13 @@ def open_slave(path: str | Path, instance_name: str | None = None,
                     instanceName=instance_name or md.modelName)
     try:
         fmu.instantiate(callbacks=callbacks, loggingOn=logging_on)
-    except Exception:
+    except Exception as err:
         if owns:
             shutil.rmtree(unzip, ignore_errors=True)
+        # FMPy says only "Failed to instantiate model": the FMU's log says why
+        said = [text.strip() for _, text in slave.messages if text.strip()]
+        if said:
+            raise FMULoadError(f"{err}: {said[-1]}") from None
         raise
     slave.fmu = fmu
     return slave

@@ -11,7 +11,18 @@ and `step(time, dt)`; the base does the FMI plumbing that pythonfmu leaves out:
   changes;
 - refuses to set a fixed or constant parameter outside initialisation;
 - saves and restores the model's internal numpy state with the FMU state, in memory and
-  serialized.
+  serialized; a state that does not fit is refused whole;
+- enforces the FMI 2.0 co-simulation state machine (`ALLOWED_STATES`): a call in a state
+  that does not permit it changes nothing and is logged as an error naming the call and the
+  state; an unknown value reference, or one of another type, is refused the same way;
+- caps the internal work of one fmi2DoStep (`MAX_INTERNAL_STEPS`).
+
+pythonfmu 0.7.0 turns any exception that leaves a slave method into fmi2Fatal, releases
+the instance, and releases it again in fmi2FreeInstance (a crash of the host), and only
+fmi2DoStep can report another status than fmi2OK (fmi2Discard, when `do_step` returns
+False). So no exception leaves this class: a refused call other than fmi2DoStep returns
+fmi2OK with an error-level log message (and NaN / 0 for the values a refused get cannot
+give), a refused fmi2DoStep returns fmi2Discard with its message (docs/compliance.md).
 
 Values live in flat storage: every Real in one numpy array (Reals are registered first,
 so a Real's value reference is its index), everything else in a dict. Slaves read and
@@ -48,6 +59,8 @@ BUILD_STAMP_FILE = "supercav_build.json"
 _FMI_CLASSES = {"Real": FmiReal, "Integer": FmiInteger, "Boolean": FmiBoolean,
                 "String": FmiString}
 _TYPE_ORDER = ("Real", "Integer", "Boolean", "String")
+_FMI_NAME = {int: "Integer", bool: "Boolean", str: "String"}
+_MISSING = object()
 
 _UARRAY_MODULES = ("scipy._lib._uarray._uarray", "uarray._uarray")
 """Where scipy (vendored) and the standalone uarray package keep uarray's C++ core."""
@@ -89,6 +102,38 @@ def _real_index(vrs: list[int]) -> slice | np.ndarray:
 
 UNREADABLE_STATE = "__unreadable__"
 
+MODES = ("instantiated", "initialization", "stepping", "terminated")
+MODE_NAMES = {
+    "instantiated": "instantiated (before fmi2EnterInitializationMode)",
+    "initialization": "initialization mode",
+    "stepping": "step mode (after fmi2ExitInitializationMode)",
+    "terminated": "terminated (after fmi2Terminate)",
+}
+ALLOWED_STATES: dict[str, tuple[str, ...]] = {
+    "fmi2SetupExperiment": ("instantiated",),
+    "fmi2EnterInitializationMode": ("instantiated",),
+    "fmi2ExitInitializationMode": ("initialization",),
+    "fmi2DoStep": ("stepping",),
+    "fmi2Terminate": ("stepping",),
+    "fmi2Get": ("initialization", "stepping", "terminated"),
+    "fmi2Set": ("instantiated", "initialization", "stepping"),
+}
+"""FMI 2.0 co-simulation: the states in which each call is permitted (fmi2Get/fmi2Set stand
+for every type; a set in instantiated or initialization mode also needs a parameter or an
+input, see `_settable`). fmi2GetFMUstate, fmi2SetFMUstate, the serialization calls,
+fmi2Reset and fmi2FreeInstance are permitted in every state."""
+
+MAX_INTERNAL_STEPS = 100_000
+"""Most internal steps (the model's own `params.dt`) one fmi2DoStep may take: a larger
+communication step is refused with fmi2Discard before any work, so that one call cannot
+keep the host busy for hours (100 000 steps of the Vehicle's 1e-4 s are 10 s of flight)."""
+
+MAX_STATE_BYTES = 256 * 2**20
+"""Largest serialized FMU state fmi2DeSerializeFMUstate reads."""
+
+_STATE_KEYS = {"real", "other", "mode", "failure", "model"}
+_NUMERIC_KINDS = "biufc"  # bool, int, uint, float, complex: what a model state may hold
+
 
 def encode_state(obj: Any) -> Any:
     """Make a model state JSON-able without losing a bit (arrays as base64 bytes)."""
@@ -106,15 +151,56 @@ def encode_state(obj: Any) -> Any:
 
 
 def decode_state(obj: Any) -> Any:
-    """Inverse of `encode_state`."""
+    """Inverse of `encode_state`; raises ValueError for an array entry that `encode_state`
+    cannot have written (a dtype other than bool/int/float/complex, a shape that does not
+    fit the bytes)."""
     if isinstance(obj, dict):
         if "__ndarray__" in obj:
-            raw = base64.b64decode(obj["__ndarray__"])
-            return np.frombuffer(raw, dtype=np.dtype(obj["dtype"])).reshape(obj["shape"]).copy()
+            if set(obj) != {"__ndarray__", "dtype", "shape"}:
+                raise ValueError(f"an array entry with the keys {sorted(obj)}")
+            dtype = np.dtype(obj["dtype"])
+            if dtype.kind not in _NUMERIC_KINDS or dtype.hasobject:
+                raise ValueError(f"an array of dtype {dtype.str!r}; a model state holds "
+                                 "numbers only")
+            shape = obj["shape"]
+            if not (isinstance(shape, list) and all(type(d) is int and d >= 0 for d in shape)):
+                raise ValueError(f"an array shape {shape!r}")
+            raw = base64.b64decode(obj["__ndarray__"], validate=True)
+            if len(raw) != math.prod(shape) * dtype.itemsize:
+                raise ValueError(f"{len(raw)} bytes for an array of shape {shape} and dtype "
+                                 f"{dtype.str}")
+            return np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
         return {k: decode_state(v) for k, v in obj.items()}
     if isinstance(obj, list):
         return [decode_state(v) for v in obj]
     return obj
+
+
+def _check_layout(expected: Any, given: Any, where: str) -> None:
+    """Raise ModelInputError unless `given` is laid out as `expected`: the same keys, arrays
+    of the same dtype kind and dimension (sizes may differ: a cavity's slice count does),
+    lists of the same length, scalars of the same type."""
+    if isinstance(expected, dict):
+        if not isinstance(given, dict) or set(given) != set(expected):
+            raise ModelInputError(f"{where}: entries {sorted(given) if isinstance(given, dict) else type(given).__name__}"  # noqa: E501
+                                  f", expected {sorted(expected)}")
+        for key, value in expected.items():
+            _check_layout(value, given[key], f"{where}.{key}")
+    elif isinstance(expected, np.ndarray):
+        if not (isinstance(given, np.ndarray) and given.dtype.kind == expected.dtype.kind
+                and given.ndim == expected.ndim):
+            raise ModelInputError(f"{where}: {getattr(given, 'dtype', type(given).__name__)} "
+                                  f"{getattr(given, 'shape', '')}, expected {expected.dtype} "
+                                  f"with {expected.ndim} dimension(s)")
+    elif isinstance(expected, (list, tuple)):
+        if not isinstance(given, list) or len(given) != len(expected):
+            raise ModelInputError(f"{where}: not a list of {len(expected)}")
+        for k, (a, b) in enumerate(zip(expected, given, strict=True)):
+            _check_layout(a, b, f"{where}[{k}]")
+    elif expected is not None and type(given) is not type(expected):
+        if not (isinstance(expected, float) and type(given) is int):
+            raise ModelInputError(f"{where}: {type(given).__name__}, expected "
+                                  f"{type(expected).__name__}")
 
 
 class SupercavSlave(Fmi2Slave):
@@ -138,8 +224,12 @@ class SupercavSlave(Fmi2Slave):
         self._mode = "instantiated"
         self._init_dirty = False
         self._failure: str | None = None
+        self._init_complaint = ""
+        self._internal_dt: float | None = None
         self.model: Any = None
+        self._describing = True  # pythonfmu reads the start values through the getters
         self._expand_table()
+        self._describing = False
         self._initial_real = self.real.copy()
         self._initial_other = dict(self.other)
         pin_uarray_error()
@@ -231,47 +321,84 @@ class SupercavSlave(Fmi2Slave):
             self._compute_initial_outputs()
         if vrs == self._get_key:
             return self.real[self._get_index].tolist()
+        if not self._permitted("fmi2Get", "fmi2GetReal"):
+            return [math.nan] * len(vrs)
         real, n = self.real, self.n_real
         out = []
+        bad = []
         for vr in vrs:
-            if vr >= n:
-                raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
-            out.append(float(real[vr]))
-        self._get_key, self._get_index = list(vrs), _real_index(vrs)
+            if 0 <= vr < n:
+                out.append(float(real[vr]))
+            else:
+                bad.append(vr)
+                out.append(math.nan)
+        if bad:
+            self._refuse_references("fmi2GetReal", bad, "Real", "NaN returned")
+        else:
+            self._get_key, self._get_index = list(vrs), _real_index(vrs)
         return out
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         if vrs == self._set_key and len(values) == len(vrs):
             # every one of them an input or a tunable parameter: _settable would say yes
-            if vrs and self._mode == "initialization":
+            mode = self._mode
+            if mode == "stepping":
+                self.real[self._set_index] = values
+                return
+            if mode == "initialization":
                 self._init_dirty = True
-            self.real[self._set_index] = values
+                self.real[self._set_index] = values
+                return
+        if not self._permitted("fmi2Set", "fmi2SetReal"):
             return
         n = self.n_real
+        bad = []
         for vr, value in zip(vrs, values, strict=True):
-            if vr < n and self._settable(vr, "Real"):
+            if not 0 <= vr < n:
+                bad.append(vr)
+            elif self._settable(vr, "Real"):
                 self.real[vr] = value
-        if len(set(vrs)) == len(vrs) and all(
-                0 <= vr < n and self.var_of[vr].causality != "output"
-                and vr not in self._frozen_vrs for vr in vrs):
+        if bad:
+            self._refuse_references("fmi2SetReal", bad, "Real", "nothing set for them")
+        elif len(set(vrs)) == len(vrs) and all(
+                self.var_of[vr].causality != "output" and vr not in self._frozen_vrs
+                for vr in vrs):
             self._set_key, self._set_index = list(vrs), _real_index(vrs)
+
+    _BLANK: dict[type, Any] = {int: 0, bool: False, str: ""}
 
     def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
         if self._init_dirty:
             self._compute_initial_outputs()
+        call = f"fmi2Get{_FMI_NAME[kind]}"
+        blank = self._BLANK[kind]
+        if not self._permitted("fmi2Get", call):
+            return [blank] * len(vrs)
         out = []
+        bad = []
         for vr in vrs:
-            if vr not in self.other or type(self.other[vr]) is not kind:
-                raise TypeError(f"Variable with valueReference={vr} is not of type "
-                                f"{kind.__name__}")
-            out.append(self.other[vr])
+            value = self.other.get(vr, _MISSING)
+            if type(value) is kind:
+                out.append(value)
+            else:
+                bad.append(vr)
+                out.append(blank)
+        if bad:
+            self._refuse_references(call, bad, _FMI_NAME[kind], f"{blank!r} returned")
         return out
 
     def _set_other(self, vrs: list[int], values: list[Any], kind: type) -> None:
+        call = f"fmi2Set{_FMI_NAME[kind]}"
+        if not self._permitted("fmi2Set", call):
+            return
+        bad = []
         for vr, value in zip(vrs, values, strict=True):
-            if vr in self.other and type(self.other[vr]) is kind and self._settable(
-                    vr, kind.__name__):
+            if type(self.other.get(vr, _MISSING)) is not kind:
+                bad.append(vr)
+            elif self._settable(vr, _FMI_NAME[kind]):
                 self.other[vr] = kind(value)
+        if bad:
+            self._refuse_references(call, bad, _FMI_NAME[kind], "nothing set for them")
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         return self._get_other(vrs, int)
@@ -291,6 +418,34 @@ class SupercavSlave(Fmi2Slave):
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         self._set_other(vrs, values, str)
 
+    # ------------------------------------------------------------ refusals (no raise)
+    def _permitted(self, group: str, call: str) -> bool:
+        """Whether the FMI 2.0 state machine permits `call` now; a refusal is logged."""
+        allowed = ALLOWED_STATES[group]
+        if self._mode in allowed or self._describing:
+            return True
+        self.log(f"{self.modelName}: {call} is not permitted in state "
+                 f"{MODE_NAMES.get(self._mode, self._mode)}; FMI 2.0 permits it in "
+                 f"{', '.join(MODE_NAMES[m] for m in allowed)}. The call changed nothing",
+                 Fmi2Status.error)
+        return False
+
+    def _refuse_references(self, call: str, vrs: list[int], kind: str, outcome: str) -> None:
+        """Log one error for the value references of a call that are unknown or of another
+        type. pythonfmu passes a reference as a C int, so 2**32-1 arrives as -1: it is
+        shown as the unsigned number the importer sent."""
+        parts = []
+        for vr in vrs[:8]:
+            shown = vr % 2**32
+            row = self.var_of.get(vr)
+            if row is None:
+                parts.append(f"{shown} (no variable of this FMU has it)")
+            else:
+                parts.append(f"{shown} ({self._name_of(vr)} is {row.fmi_type}, not {kind})")
+        more = f" and {len(vrs) - 8} more" if len(vrs) > 8 else ""
+        self.log(f"{self.modelName}: {call} refused value reference(s) "
+                 f"{', '.join(parts)}{more}; {outcome}", Fmi2Status.error)
+
     def _settable(self, vr: int, kind: str) -> bool:
         """Whether `vr` may be set now; a refusal is logged with status error.
 
@@ -301,9 +456,14 @@ class SupercavSlave(Fmi2Slave):
         row = self.var_of[vr]
         if row.causality == "output":
             problem = "is an output and cannot be set"
+        elif row.causality == "local":
+            problem = "is a local variable and cannot be set"
         elif vr in self._frozen_vrs and self._mode not in ("instantiated", "initialization"):
             problem = (f"is a {row.fmi_variability} parameter: it can only be set before "
                        "initialisation ends; the value is unchanged")
+        elif row.causality == "parameter" and row.fmi_variability != "tunable" and (
+                self._mode not in ("instantiated", "initialization")):
+            problem = "is a parameter that can only be set before initialisation ends"
         else:
             if self._mode == "initialization":
                 self._init_dirty = True
@@ -316,15 +476,36 @@ class SupercavSlave(Fmi2Slave):
         return next(name for name, v in self.vr.items() if v == vr)
 
     # ------------------------------------------------------------------ life cycle
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self._permitted("fmi2SetupExperiment", "fmi2SetupExperiment")
+
     def enter_initialization_mode(self) -> None:
+        if not self._permitted("fmi2EnterInitializationMode", "fmi2EnterInitializationMode"):
+            return
         self._mode = "initialization"
         self._init_dirty = True
 
     def _compute_initial_outputs(self) -> None:
         """Outputs are initial unknowns: a master may read them in initialisation mode, so
-        they are computed from the values set so far whenever one is read. Errors are left
-        for exit_initialization_mode to report."""
+        they are computed from the values set so far whenever one is read. A parameter that
+        is wrong whatever the inputs is logged as an error now (so that a master blames this
+        FMU, not the one it feeds); other errors are left for exit_initialization_mode,
+        since inputs may still change."""
         self._init_dirty = False
+        try:
+            self._check_parameters()
+            self.check_parameters()
+        except ModelInputError as err:
+            self.model = None
+            message = f"{self.modelName}: initialisation will fail: {err}"
+            if message != self._init_complaint:
+                self._init_complaint = message
+                self.log(message, Fmi2Status.error)
+            return
+        except Exception:
+            self.model = None
+            return
         try:
             self._build()
         except Exception:
@@ -332,11 +513,15 @@ class SupercavSlave(Fmi2Slave):
 
     def _build(self) -> None:
         self._check_parameters()
+        self.check_parameters()
         self.model = self.create_model()
         pin_uarray_error()  # in case create_model imported scipy
         self.initialize_outputs()
+        self._internal_dt = self.internal_step()
 
     def exit_initialization_mode(self) -> None:
+        if not self._permitted("fmi2ExitInitializationMode", "fmi2ExitInitializationMode"):
+            return
         dirty = self._init_dirty or self.model is None
         self._init_dirty = False
         self._mode = "stepping"
@@ -353,9 +538,13 @@ class SupercavSlave(Fmi2Slave):
                        + traceback.format_exc(limit=4))
 
     def terminate(self) -> None:
-        self._mode = "terminated"
+        if self._permitted("fmi2Terminate", "fmi2Terminate"):
+            self._mode = "terminated"
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._mode != "stepping":
+            self._permitted("fmi2DoStep", "fmi2DoStep")
+            return False
         if self._failure is not None:
             self.log(f"{self.modelName} stopped after an earlier error: {self._failure}",
                      Fmi2Status.error)
@@ -365,12 +554,25 @@ class SupercavSlave(Fmi2Slave):
             if not (math.isfinite(step_size) and step_size > 0.0):
                 raise ModelInputError(f"communication step size must be positive and finite, "
                                       f"got {step_size!r}")
+            internal = self._internal_dt
+            if internal is not None and step_size > MAX_INTERNAL_STEPS * internal:
+                raise ModelInputError(
+                    f"communication step size {step_size!r} s would take "
+                    f"{step_size / internal:.3g} internal steps of {internal!r} s; one "
+                    f"fmi2DoStep takes at most {MAX_INTERNAL_STEPS} (at most "
+                    f"{MAX_INTERNAL_STEPS * internal:.6g} s)")
             self.step(current_time, step_size)
         except ModelInputError as err:
             self.log(f"{self.modelName} at t = {current_time:.6g} s: {err}", Fmi2Status.discard)
             return False
         except ModelValidityError as err:
             self._fail(f"at t = {current_time:.6g} s: {err}")
+            return False
+        except KeyboardInterrupt:
+            # the host's Ctrl-C landed in this FMU's Python code: raised on, pythonfmu would
+            # make it fmi2Fatal; the step is discarded and the host stops on its status
+            self._fail(f"at t = {current_time:.6g} s: the step was interrupted (Ctrl-C in "
+                       "the host); the model state may be part-way through the step")
             return False
         except Exception as err:  # a bug must not kill the host: report it and stop
             self._fail(f"at t = {current_time:.6g} s: internal error {err!r}\n"
@@ -443,6 +645,18 @@ class SupercavSlave(Fmi2Slave):
                                       f"valid range [{lo:g}, {hi:g}]")
 
     # ------------------------------------------------------------- subclass hooks
+    def check_parameters(self) -> None:
+        """Raise ModelInputError for parameter values the model refuses whatever its inputs
+        (beyond the declared ranges the base checks). Called whenever the initial outputs
+        are computed and before `create_model`."""
+
+    def internal_step(self) -> float | None:
+        """The model's internal step, s, for the cap on one fmi2DoStep's work
+        (`MAX_INTERNAL_STEPS`); default the model's `params.dt`, None for a model without
+        one (one update per step)."""
+        dt = getattr(getattr(self.model, "params", None), "dt", None)
+        return float(dt) if isinstance(dt, (int, float)) and dt > 0 else None
+
     def create_model(self) -> Any:
         """Build the numpy model from the parameters and the initial inputs."""
         return None
@@ -478,23 +692,61 @@ class SupercavSlave(Fmi2Slave):
         # the importer frees it (a crash). The refusal is logged as an error, and the
         # instance fails its next call, since its importer believes the state was set.
         before = (self.real.copy(), dict(self.other), self._failure, self._init_dirty,
-                  self._mode, self.model)
+                  self._mode, self.model, self._internal_dt)
         try:
             self._restore_fmu_state(state)
-        except Exception as err:
+        except BaseException as err:  # RecursionError, MemoryError, a Ctrl-C: all refused
             (real, self.other, self._failure, self._init_dirty, self._mode,
-             self.model) = before
+             self.model, self._internal_dt) = before
             self.real[:] = real
+            reason = str(err) or type(err).__name__
             self._fail(f"fmi2SetFMUstate refused a state that does not fit this FMU "
-                       f"({err}); the instance kept its own state and stops here")
+                       f"({reason}); the instance kept its own state and stops here")
+
+    def _check_state_values(self, state: Any) -> tuple[np.ndarray, dict[int, Any]]:
+        """The variable values of a state, checked against this FMU's table."""
+        if not isinstance(state, dict):
+            raise ModelInputError(f"a state is a JSON object, not {type(state).__name__}")
+        if UNREADABLE_STATE in state:
+            raise ModelInputError(str(state[UNREADABLE_STATE]))
+        if set(state) != _STATE_KEYS:
+            raise ModelInputError(f"a state has the entries {sorted(_STATE_KEYS)}, not "
+                                  f"{sorted(map(str, state))}")
+        try:
+            real = decode_state(state["real"])
+        except (ValueError, TypeError, KeyError) as err:
+            raise ModelInputError(f"its Real values are unreadable: {err}") from None
+        if not (isinstance(real, np.ndarray) and real.dtype == np.float64
+                and real.shape == self.real.shape):
+            raise ModelInputError(f"it holds {getattr(real, 'shape', '?')} Real values of "
+                                  f"dtype {getattr(real, 'dtype', type(real).__name__)}, this "
+                                  f"FMU {self.n_real} float64")
+        given = state["other"]
+        if not isinstance(given, dict) or set(given) != {str(vr) for vr in self.other}:
+            raise ModelInputError("its Integer, Boolean and String values are not this FMU's")
+        other: dict[int, Any] = {}
+        for vr, current in self.other.items():
+            value = given[str(vr)]
+            if type(value) is not type(current):
+                raise ModelInputError(f"{self._name_of(vr)} = {value!r} is not of type "
+                                      f"{_FMI_NAME[type(current)]}")
+            other[vr] = value
+        if state["mode"] not in MODES:
+            raise ModelInputError(f"its mode {state['mode']!r} is none of {MODES}")
+        if not (state["failure"] is None or isinstance(state["failure"], str)):
+            raise ModelInputError("its failure entry is neither null nor a message")
+        return real, other
 
     def _restore_fmu_state(self, state: dict[str, Any]) -> None:
-        if UNREADABLE_STATE in state:
-            raise ModelInputError(state[UNREADABLE_STATE])
+        real, other = self._check_state_values(state)
+        try:
+            model_state = decode_state(state["model"])
+        except (ValueError, TypeError, KeyError) as err:
+            raise ModelInputError(f"its model state is unreadable: {err}") from None
 
         def restore_values() -> None:
-            self.real[:] = decode_state(state["real"])
-            self.other = {int(k): v for k, v in state["other"].items()}
+            self.real[:] = real
+            self.other = dict(other)
 
         restore_values()
         self._failure = state["failure"]
@@ -503,14 +755,13 @@ class SupercavSlave(Fmi2Slave):
             # a state saved by an initialised instance, restored into one that never was
             # (deserialized into a fresh instance): build the model from the saved
             # parameters first, then put the saved values back over what that computed
-            try:
-                self._build()
-            except Exception as err:
-                self._fail(f"restoring the FMU state failed: {err!r}")
-                return
+            self._build()
             restore_values()
+        if self.model is not None:
+            expected = decode_state(encode_state(self.get_model_state()))
+            _check_layout(expected, model_state, "model state")
         self._mode = state["mode"]
-        self.set_model_state(decode_state(state["model"]))
+        self.set_model_state(model_state)
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
@@ -519,12 +770,23 @@ class SupercavSlave(Fmi2Slave):
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
         # bytes this FMU did not write become a state that _set_fmu_state refuses with the
-        # reason (raising here would be fatal, see _set_fmu_state)
+        # reason (raising here would be fatal, see _set_fmu_state); RecursionError (deep
+        # nesting) and MemoryError among what is caught
         try:
-            return json.loads(state.decode("utf-8"))
-        except ValueError as err:  # UnicodeDecodeError and JSONDecodeError among them
+            if len(state) > MAX_STATE_BYTES:
+                raise ValueError(f"{len(state)} bytes, more than the {MAX_STATE_BYTES} a "
+                                 "state of this FMU can have")
+            decoded = json.loads(state.decode("utf-8"))
+        except BaseException as err:  # noqa: BLE001  (see above: nothing may leave here)
+            reason = str(err) or type(err).__name__
+            if isinstance(err, RecursionError):
+                reason = "nested too deeply"
             return {UNREADABLE_STATE: f"the serialized FMU state is not one this FMU wrote "
-                                      f"({err})"}
+                                      f"({reason})"}
+        if not isinstance(decoded, dict):
+            return {UNREADABLE_STATE: "the serialized FMU state is not one this FMU wrote "
+                                      f"(a JSON {type(decoded).__name__}, not an object)"}
+        return decoded
 
     # -------------------------------------------------------------- description
     def _read_build_stamp(self) -> dict[str, Any]:
@@ -545,7 +807,11 @@ class SupercavSlave(Fmi2Slave):
         from pythonfmu import DefaultExperiment
 
         self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.STEP_SIZE)
-        root = super().to_xml(model_options or {})
+        self._describing = True
+        try:
+            root = super().to_xml(model_options or {})
+        finally:
+            self._describing = False
         self._add_units(root)
         self._add_model_structure(root)
         return root

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..common import native
+from ..common.errors import ModelInputError
 from ..common.fmu_base import SupercavSlave
 from ..common.variables import Var
 from .model import KERNEL_NAME, OUTPUT_VECTOR, VehicleModel
@@ -123,15 +124,26 @@ class Vehicle(SupercavSlave):
             "drag: constant speed) or 'input'", _D.thrust_mode),
     )
 
-    def create_model(self) -> VehicleModel:
-        params = VehicleParams(
+    def _params(self) -> VehicleParams:
+        return VehicleParams(
             **{name: self.value(name) for name, _, _ in _REAL_PARAMETERS},
             **{name: tuple(self.view(name + ".{}").tolist())
                for name, *_ in _VECTOR_PARAMETERS},
             station_s=tuple(self.view("station[{}].s").tolist()),
             planing_law=self.value("planing_law"), planing_frame=self.value("planing_frame"),
             thrust_mode=self.value("thrust_mode"))
-        model = VehicleModel(params)
+
+    def check_parameters(self) -> None:
+        # VehicleParams checks its own values (mass > 0, ...), whatever the inputs
+        self._params()
+        u = self.value("initial_velocity.x")
+        if not u > 0.0:
+            raise ModelInputError(
+                f"initial_velocity.x = {u!r} m/s: the vehicle must start moving forward "
+                "(> 0 along its body axis), or there is no cavity and no cavitator force")
+
+    def create_model(self) -> VehicleModel:
+        model = VehicleModel(self._params())
         if model.kernels == "numpy":
             self.log("Vehicle: integrating with the Python kernel, the same numbers slower "
                      f"(compiled kernel: {native.reason(KERNEL_NAME) or 'no numpy BLAS'})")
