@@ -48,6 +48,9 @@ OUTPUT_UNITS = ("m", "m/s", "rad", "rad", "rad", "rad", "rad", "rad/s", "rad/s",
                 "N", "N")
 CAVITY_READINGS = ("frozen", "quasi-steady")
 
+NEUTRAL_BAND = 0.01
+"""|Re(lambda)| below this, 1/s, is reported as neutral: time constants beyond 100 s are
+within the finite differences' resolution (the roll and depth integrators sit there)."""
 CYCLIC_STATES = ("x", "z", "psi")
 """Coordinates nothing depends on (translation along launch x and z, yaw: symmetries of
 level flight): each adds a zero eigenvalue, and the modes are computed without them."""
@@ -89,7 +92,7 @@ class LinearModel:
     def eigenvalues(self) -> np.ndarray:
         return np.linalg.eigvals(self.a)
 
-    def modes(self, threshold: float = 1e-6) -> list[dict[str, object]]:
+    def modes(self, threshold: float = 1e-9) -> list[dict[str, object]]:
         """Eigenvalues (one per conjugate pair) of A without the cyclic states, with
         frequency, damping and the states that dominate the eigenvector (each component
         divided by a typical scale of its state: 0.1 m, 1 m/s, 10 mrad, 0.1 rad/s)."""
@@ -108,7 +111,8 @@ class LinearModel:
                 "real": float(lam.real), "imag": float(abs(lam.imag)),
                 "natural_frequency_rad_s": float(wn),
                 "damping": float(-lam.real / wn) if wn > threshold else None,
-                "unstable": bool(lam.real > threshold),
+                "unstable": bool(lam.real > NEUTRAL_BAND),
+                "neutral": bool(abs(lam.real) <= NEUTRAL_BAND),
                 "dominant_states": dominant,
             })
         return out
@@ -130,7 +134,7 @@ class LinearModel:
         for m in self.modes():
             lam = f"{m['real']:+.4g}" + (f" +- {m['imag']:.4g}j" if m["imag"] else "")
             zeta = "" if m["damping"] is None else f"{m['damping']:+.3f}"
-            flag = "  UNSTABLE" if m["unstable"] else ""
+            flag = "  UNSTABLE" if m["unstable"] else "  neutral" if m["neutral"] else ""
             lines.append(f"  {lam:<28} {m['natural_frequency_rad_s']:10.4g}  {zeta:>7}  "
                          f"{', '.join(m['dominant_states'])}{flag}")
         return "\n".join(lines)

@@ -91,6 +91,9 @@ class TrimPoint:
     planing_moment: np.ndarray
     gravity_force: np.ndarray
     wetted_sections: int
+    """sections whose centre is immersed"""
+    loaded_sections: int
+    """sections carrying planing force (with the continuous law, also partly wetted ones)"""
     section_immersion: np.ndarray
     acceleration: np.ndarray
     angular_acceleration: np.ndarray
@@ -114,13 +117,6 @@ class TrimPoint:
     def position(self) -> np.ndarray:
         """Centre of mass, launch frame (y = -depth)."""
         return np.array([0.0, -self.condition.depth, 0.0])
-
-    @property
-    def wetted_length(self) -> float:
-        """Axial length of the afterbody in contact with the cavity wall, m."""
-        s = np.asarray(self.vehicle_params.station_s)
-        ds = self.vehicle_params.section_lengths()
-        return float(np.sum(ds[self.section_immersion > 0.0])) if s.size else 0.0
 
     def vehicle_inputs(self) -> VehicleInputs:
         return VehicleInputs.from_stations(self.delta_h, 0.0, self.sigma_c,
@@ -148,7 +144,7 @@ class TrimPoint:
             "planing_moment_N_m": self.planing_moment.tolist(),
             "gravity_force_N": self.gravity_force.tolist(),
             "wetted_sections": self.wetted_sections,
-            "wetted_length_m": self.wetted_length,
+            "loaded_sections": self.loaded_sections,
             "section_immersion_m": self.section_immersion.tolist(),
             "residual_acceleration_m_s2": self.acceleration.tolist(),
             "residual_angular_acceleration_rad_s2": self.angular_acceleration.tolist(),
@@ -179,8 +175,8 @@ class TrimPoint:
             ("planing moment z", f"{self.planing_moment[2]:.4f}", "N m"),
             ("weight x, y", f"{self.gravity_force[0]:.3f}, {self.gravity_force[1]:.3f}",
              "N"),
-            ("wetted sections", f"{self.wetted_sections}",
-             f"({self.wetted_length * 1e3:.1f} mm of afterbody)"),
+            ("sections carrying planing force", f"{self.loaded_sections}",
+             f"(centres wetted: {self.wetted_sections})"),
             ("largest |residual acceleration|",
              f"{float(np.max(np.abs(self.acceleration))):.2e}", "m/s^2"),
             ("largest |residual angular acceleration|",
@@ -342,7 +338,7 @@ def _newton(residual: Any, x0: np.ndarray, max_iter: int = 60,
 
 def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
                cavity: CavityParams | None = None, guess: tuple[float, float] | None = None,
-               ) -> TrimPoint:
+               max_iter: int = 60) -> TrimPoint:
     """Steady level flight for `condition` (see the module docstring); NoTrimError when
     none exists or the search does not converge to ACCELERATION_TOL."""
     vp = vehicle if vehicle is not None else VehicleParams()
@@ -360,7 +356,7 @@ def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
             return np.array([1e3, 1e3])
         return np.array([acc[1], ang[2]])
 
-    x, message = _newton(residual, np.asarray(start, dtype=float))
+    x, message = _newton(residual, np.asarray(start, dtype=float), max_iter)
     theta, delta_h = (float(v) for v in x)
     try:
         acc, ang, thrust, block, cav, mdot = ev.accelerations(theta, delta_h)
@@ -384,6 +380,7 @@ def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
         planing_moment=np.asarray(m.planing_moment, dtype=float).copy(),
         gravity_force=np.asarray(m.gravity_force, dtype=float).copy(),
         wetted_sections=int(m.wetted_sections),
+        loaded_sections=int(np.count_nonzero(np.asarray(m.section_force_y))),
         section_immersion=np.asarray(m.section_immersion, dtype=float).copy(),
         acceleration=acc, angular_acceleration=ang, stations=block,
         evaluations=ev.evaluations, vehicle_params=ev.vehicle_params,
@@ -398,9 +395,10 @@ table over its speeds."""
 
 
 SCHEDULE_SPEEDS = (55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0)
-SCHEDULE_LENGTHS = (1.6, 1.8, 2.0, 2.2, 2.4)
-"""The default grid: the paper's speed envelope, and cavity lengths from the shortest one
-the body fits in (at 1.6 m the forebody clears the cavity wall by a few millimetres) up."""
+SCHEDULE_LENGTHS = (1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4)
+"""The default grid: the paper's speed envelope, and cavity lengths around the paper's
+1.8 m. Bilinear interpolation on it is within 0.05 mrad of the trim (the pitch is curved
+in the length: 0.1 m steps)."""
 
 
 def trim_schedule(speeds: tuple[float, ...] = SCHEDULE_SPEEDS,
