@@ -250,16 +250,13 @@ class CavityModel(CopiedByState):
         """What the steps of an advance hold, in the order of the kernel's input block
         (_RUN_INPUTS): position, velocity, the side force's per-slice terms, p_override
         (nan: hydrostatic), speed, dynamic pressure, slice-birth factors, injected mass."""
-        x0, y0, z0, vx, vy, vz, phi, theta, psi, _fx, fy, fz, mdot, p_override = u
+        x0, y0, z0, vx, vy, vz, phi, theta, psi, fx, fy, fz, mdot, p_override = u
         dt, rho, rate_c, sn = self.params.dt, self.params.rho, self._consts[3], self._consts[4]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        # Side force only (body y, z) rotated into the launch frame (rows 2-3, columns 2-3
-        # of R_LB, see fmus/common/frames.py); stored per slice as -F / rho.
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st_ = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        fy_r = -(ct * cf * fy - ct * sf * fz) / rho
-        fz_r = -((sp * st_ * cf + cp * sf) * fy + (cp * cf - sp * st_ * sf) * fz) / rho
+        fy_l, fz_l = drift_force(self.params.drift_force, (vx, vy, vz), (phi, theta, psi),
+                                 (fx, fy, fz))
+        # stored per slice as -F / rho
+        fy_r, fz_r = -fy_l / rho, -fz_l / rho
         q = 0.5 * rho * speed * speed
         rate_fac = rate_c * speed * dt
         two_v_over_dt = 2.0 * speed / dt  # den = 2 V S / dt gives half-step increments
@@ -636,6 +633,33 @@ class CavityModel(CopiedByState):
             self._sc[key] = value
         self._step, self._regime, init = (int(v) for v in ints)
         self._initialized = bool(init)
+
+
+def drift_force(form: str, velocity: tuple[float, float, float],
+                attitude: tuple[float, float, float],
+                force_body: tuple[float, float, float]) -> tuple[float, float]:
+    """The launch-frame (y, z) components of the cavitator force that drive the axis drift.
+
+    form "normal": the force R_LB F (all three body components) less its part along the
+    cavitator's velocity through the water, i.e. the lift of the disk; "side": the body
+    side force [0, F_y, F_z] rotated into the launch frame. R_LB = Ry(psi) Rz(theta) Rx(phi)
+    (fmus/common/frames.py), written out."""
+    phi, theta, psi = attitude
+    fx, fy, fz = force_body
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st_ = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    # rows 2-3, columns 2-3 of R_LB: the side force
+    f_y = ct * cf * fy - ct * sf * fz
+    f_z = (sp * st_ * cf + cp * sf) * fy + (cp * cf - sp * st_ * sf) * fz
+    if form == "side":
+        return f_y, f_z
+    f_x = cp * ct * fx + (sp * sf - cp * st_ * cf) * fy + (cp * st_ * sf + sp * cf) * fz
+    f_y += st_ * fx
+    f_z += -sp * ct * fx
+    vx, vy, vz = velocity
+    along = (f_x * vx + f_y * vy + f_z * vz) / (vx * vx + vy * vy + vz * vz)
+    return f_y - along * vy, f_z - along * vz
 
 
 def steady_age(sigma_c: float, speed: float, params: CavityParams) -> float:

@@ -14,6 +14,7 @@ from . import validation
 from .leakage import LEAKAGE_AREAS
 
 CLOSURES = ("cavitator", "zero")
+DRIFT_FORCES = ("normal", "side")
 INITIAL_STATES = ("steady", "empty")
 
 
@@ -44,6 +45,11 @@ class CavityParams:
     station_s: station positions, m aft of the cavitator along the body axis.
     initial_state: "steady" (the steady cavity for the initial inputs) or "empty" (growth
         from nothing).
+    drift_force: which cavitator force drives the axis drift (paper Eq. 2): "normal"
+        (default) the component of the whole force normal to the cavitator's velocity
+        through the water, its lift (Logvinovich: the axis moves with the impulse given to
+        the water across the cavitator's path); "side" the body-frame side force (y, z)
+        rotated into the launch frame, the earlier form. docs/cavity.md, "Axis drift".
     """
 
     rho: float = constants.RHO_WATER
@@ -66,6 +72,7 @@ class CavityParams:
     station_s: tuple[float, ...] = field(default_factory=_default_stations)
     body_length: float = constants.BODY_LENGTH
     initial_state: str = "steady"
+    drift_force: str = "normal"
 
     def __post_init__(self) -> None:
         for name in ("rho", "gravity", "p_surface", "gas_constant", "gas_temperature",
@@ -76,6 +83,7 @@ class CavityParams:
         validation.choice("CavityParams.leakage_area", self.leakage_area, LEAKAGE_AREAS)
         validation.choice("CavityParams.closure", self.closure, CLOSURES)
         validation.choice("CavityParams.initial_state", self.initial_state, INITIAL_STATES)
+        validation.choice("CavityParams.drift_force", self.drift_force, DRIFT_FORCES)
         for name in ("slice_every", "max_slices"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:

@@ -47,7 +47,8 @@ def profile_slope(s: np.ndarray, knots_s: np.ndarray, knots_r: np.ndarray) -> np
     """dR/ds at positions s. At a knot the slope of the segment aft of it is used (a
     station exactly on a knot belongs to the section behind it)."""
     s = np.asarray(s, dtype=float)
-    seg = np.clip(np.searchsorted(knots_s, s, side="right") - 1, 0, knots_s.size - 2)
+    seg = np.searchsorted(knots_s, s, side="right") - 1
+    seg = np.minimum(np.maximum(seg, 0), knots_s.size - 2)  # np.clip, without its overhead
     return (knots_r[seg + 1] - knots_r[seg]) / (knots_s[seg + 1] - knots_s[seg])
 
 

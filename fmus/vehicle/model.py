@@ -723,12 +723,25 @@ class VehicleModel(CopiedByState):
             "total_force": vec(30),
             "total_moment": vec(33),
             "wetted_sections": wetted,
+            "wetted_length": self._wetted_length(),
             # l_bc >= R_cav + R_body: the section is wholly outside the cavity, where the
             # planing formulas are extrapolated (not an error: the paper runs through it)
             "outside_sections": int(np.count_nonzero(
                 self._table[pl.T_L] >= self._table[pl.T_R] + self._table[pl.T_RB])),
         }
         return self._out
+
+    def _wetted_length(self) -> float:
+        """Length of the afterbody in contact with the cavity wall, m: the quadrature
+        weights of the wetted points (exact integration), or the lengths of the sections
+        whose station is wetted (midpoint rule and the Logvinovich law)."""
+        if self._points is not None:
+            tw = self._points[0]
+            return float(np.sum(tw[pl.T_RHO_AREA] / (self.params.rho * math.pi
+                                                     * tw[pl.T_RB] ** 2)))
+        if self._quad is not None:
+            return 0.0
+        return float(np.sum(self.params.section_lengths()[self._wet_mask]))
 
     def _section_outputs(self) -> dict[str, Any]:
         out = self._outputs()
@@ -958,6 +971,11 @@ class VehicleModel(CopiedByState):
         return self._get("wetted_sections")
 
     @property
+    def wetted_length(self) -> float:
+        """Length of the afterbody touching the cavity wall, m (see _wetted_length)."""
+        return self._get("wetted_length")
+
+    @property
     def outside_sections(self) -> int:
         """Number of stations wholly outside the cavity (l_bc >= R_cav + R_body), where the
         planing formulas are extrapolated."""
@@ -1024,6 +1042,7 @@ OUTPUTS: tuple[str, ...] = (
     "total_force",
     "total_moment",
     "wetted_sections",
+    "wetted_length",
     "outside_sections",
 )
 """Names of the derived outputs (evaluated at the current state and the last inputs)."""

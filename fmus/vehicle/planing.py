@@ -362,7 +362,8 @@ class LogvinovichForm:
 
 
 _GAUSS = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre abscissa on [-1, 1], weights 1
-_NEWTON_STEPS = 3
+_GEOMETRY_ROWS = [0, 2, 3]  # radius, offset_y, offset_z among the six station inputs
+_NEWTON_STEPS = 2
 
 
 class WettedQuadrature:
@@ -377,10 +378,12 @@ class WettedQuadrature:
     so that its slopes are the water-plane gradients the force already uses, evaluated where
     the point is. The immersion h(s) = |offset(s)| - (R_cav(s) - R_body(s)) is evaluated at
     the ends of `n_sub` equal sub-sections of each cell; where it changes sign inside a
-    sub-section the wetted edge is the root of h, found from the linear estimate by Newton
-    steps on the interpolated geometry; two Gauss points then integrate the force over the
-    wetted part of every sub-section. The force per unit length is finite at the wetted
-    edge, so the integral grows continuously from zero as a section starts to wet.
+    sub-section the wetted edge is the root of h: the linear estimate from the two ends,
+    refined by two Newton steps on the interpolated geometry (the estimate is within
+    h'' ds^2 / (8 h') of the root, and each step squares that relative error). Two Gauss points
+    then integrate the force over the wetted part of every sub-section. The force per unit
+    length is finite at the wetted edge, so the integral grows continuously from zero as a
+    section starts to wet.
     """
 
     def __init__(self, s: np.ndarray, lengths: np.ndarray, knots_s: np.ndarray,
@@ -393,7 +396,14 @@ class WettedQuadrature:
         # sub-section ends as offsets d from the cell's station, (K, n_sub + 1)
         self.d_edges = lengths[:, None] * (frac[None, :] - 0.5)
         edges = self.s[:, None] + self.d_edges
-        self.rb_edges = profile_radius(edges, *self.knots)
+        rb = profile_radius(edges, *self.knots)
+        self.rb_edges = rb
+        # per sub-section (flattened): its ends and the body radius's chord slope across it
+        # (the profile's own slope unless a knot falls inside the sub-section)
+        self.d_lo, self.d_hi = self.d_edges[:, :-1].ravel(), self.d_edges[:, 1:].ravel()
+        self.rb_lo = rb[:, :-1].ravel()
+        self.rb_chord = ((rb[:, 1:] - rb[:, :-1]) / (self.d_edges[:, 1:]
+                                                     - self.d_edges[:, :-1])).ravel()
         lo, hi = self.s - lengths / 2.0, self.s + lengths / 2.0
         ks, kr = self.knots
         slope = np.diff(kr) / np.diff(ks)
@@ -409,27 +419,24 @@ class WettedQuadrature:
         of each point's section; None when nothing is wetted. rows: the six station inputs
         (6, K); d1, d2: their first and second derivatives along s at the stations."""
         d = self.d_edges
-        r = rows[0][:, None] + d * (d1[0][:, None] + 0.5 * d * d2[0][:, None])
-        oy = rows[2][:, None] + d * (d1[2][:, None] + 0.5 * d * d2[2][:, None])
-        oz = rows[3][:, None] + d * (d1[3][:, None] + 0.5 * d * d2[3][:, None])
+        g0, g1, g2 = (a[_GEOMETRY_ROWS][:, :, None] for a in (rows, d1, d2))
+        r, oy, oz = g0 + d * (g1 + (0.5 * d) * g2)
         h = np.hypot(oy, oz) - (r - self.rb_edges)
-        ha, hb = h[:, :-1], h[:, 1:]
+        ha, hb = h[:, :-1].ravel(), h[:, 1:].ravel()
         wa, wb = ha > 0.0, hb > 0.0
         sel = np.flatnonzero(wa | wb)
         if sel.size == 0:
             return None
-        n_sub = self.n_sub
-        cell = sel // n_sub
-        da, db = d[:, :-1].ravel()[sel], d[:, 1:].ravel()[sel]
-        ha, hb = ha.ravel()[sel], hb.ravel()[sel]
-        wa, wb = wa.ravel()[sel], wb.ravel()[sel]
+        da, db = self.d_lo[sel], self.d_hi[sel]
         lo, hi = da.copy(), db.copy()
-        edge = np.flatnonzero(wa != wb)
+        cell = sel // self.n_sub
+        edge = np.flatnonzero(wa[sel] != wb[sel])
         if edge.size:
-            root = self._wetted_edge(rows, d1, d2, cell[edge], da[edge], db[edge], ha[edge],
-                                     hb[edge])
-            lo[edge] = np.where(wa[edge], da[edge], root)
-            hi[edge] = np.where(wb[edge], db[edge], root)
+            j = sel[edge]
+            root = self._wetted_edge(g0[:, :, 0], g1[:, :, 0], g2[:, :, 0], cell[edge], j,
+                                     ha[j], hb[j])
+            lo[edge] = np.where(wa[j], da[edge], root)
+            hi[edge] = np.where(wb[j], db[edge], root)
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         dn = np.concatenate([mid - _GAUSS * half, mid + _GAUSS * half])
         weight = np.concatenate([half, half])
@@ -437,25 +444,26 @@ class WettedQuadrature:
         return self._table(rows[:, cell], d1[:, cell], d2[:, cell], self.s[cell] + dn, dn,
                            weight, water_plane), cell
 
-    def _wetted_edge(self, rows: np.ndarray, d1: np.ndarray, d2: np.ndarray,
-                     cell: np.ndarray, da: np.ndarray, db: np.ndarray, ha: np.ndarray,
-                     hb: np.ndarray) -> np.ndarray:
-        """The root of h in each sub-section [da, db] (offsets from the cell's station)
-        where h changes sign: the linear estimate, then Newton steps on the interpolant."""
-        root = da + (db - da) * ha / (ha - hb)
-        q0, q1, q2 = rows[:, cell], d1[:, cell], d2[:, cell]
-        s0 = self.s[cell]
+    def _wetted_edge(self, g0: np.ndarray, g1: np.ndarray, g2: np.ndarray, cell: np.ndarray,
+                     sub: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
+        """The root of h in the sub-sections `sub` (flat indices) where h changes sign, as
+        an offset from the cell's station: the linear estimate, then one Newton step on
+        the interpolated geometry (g0, g1, g2: radius, offset_y, offset_z and their first
+        and second derivatives at the stations, (3, K))."""
+        da, db = self.d_lo[sub], self.d_hi[sub]
+        root = da + (db - da) * (ha / (ha - hb))
+        q0, q1, q2 = g0[:, cell], g1[:, cell], g2[:, cell]
+        rb_lo, rb_slope = self.rb_lo[sub], self.rb_chord[sub]
         for _ in range(_NEWTON_STEPS):
-            r = q0[0] + root * (q1[0] + 0.5 * root * q2[0])
-            oy = q0[2] + root * (q1[2] + 0.5 * root * q2[2])
-            oz = q0[3] + root * (q1[3] + 0.5 * root * q2[3])
-            l_bc = np.maximum(np.hypot(oy, oz), 1e-300)
-            at = s0 + root
-            h = l_bc - (r - profile_radius(at, *self.knots))
-            dh = ((oy * (q1[2] + root * q2[2]) + oz * (q1[3] + root * q2[3])) / l_bc
-                  - (q1[0] + root * q2[0]) + profile_slope(at, *self.knots))
-            step = np.divide(h, dh, out=np.zeros_like(h), where=dh != 0.0)
-            root = np.clip(root - step, da, db)
+            r, oy, oz = q0 + root * (q1 + (0.5 * root) * q2)
+            sr, soy, soz = q1 + root * q2
+            l_bc = np.hypot(oy, oz)
+            h = l_bc - r + (rb_lo + rb_slope * (root - da))
+            dh = (oy * soy + oz * soz) / l_bc - sr + rb_slope
+            # h changes sign across the sub-section, so l_bc > 0 there and dh is finite; a
+            # Newton step that would leave the sub-section keeps the previous estimate
+            step = root - h / dh
+            root = np.where((step >= da) & (step <= db), step, root)
         return root
 
     def _table(self, q0: np.ndarray, q1: np.ndarray, q2: np.ndarray, s: np.ndarray,
@@ -464,17 +472,23 @@ class WettedQuadrature:
         rb = profile_radius(s, *self.knots)
         slope = profile_slope(s, *self.knots)
         t[T_X] = self.cg_s - s
-        t[T_RHO_AREA] = self.rho * math.pi * rb * rb * weight
+        t[T_RHO_AREA] = (self.rho * math.pi) * rb * rb * weight
         t[T_RB] = rb
         t[T_RB_SLOPE] = slope
         t[T_SIGMA_B] = 2.0 * slope / rb
-        t[T_R:T_AZ + 1] = q0 + d * (q1 + 0.5 * d * q2)
+        t[T_R:T_AZ + 1] = q0 + d * (q1 + (0.5 * d) * q2)
         if water_plane:
             t[T_R_S:T_OZ_S + 1] = q1[:4] + d * q2[:4]
             t[T_EPS_S] = t[T_R_S] - slope
             t[T_R_SS] = q2[0]
         np.subtract(t[T_R], rb, out=t[T_EPS])
         np.hypot(t[T_OY], t[T_OZ], out=t[T_L])
-        # a Gauss point sits strictly inside the wetted part; the clamp only guards rounding
-        np.maximum(t[T_L] - t[T_EPS], 0.0, out=t[T_H])
+        np.subtract(t[T_L], t[T_EPS], out=t[T_H])
+        # A Gauss point lies inside the wetted part, h > 0, up to the accuracy of the
+        # wetted edge (and any dry dip of h narrower than a sub-section): such a point is
+        # put on the wall, h = 0 and eps = l_bc, so that l_bc = eps + h holds for both forms
+        dry = t[T_H] < 0.0
+        if dry.any():
+            t[T_EPS, dry] = t[T_L, dry]
+            t[T_H, dry] = 0.0
         return t
