@@ -23,8 +23,10 @@ the largest that keeps the closed loop tau s^2 + s + w_c critically damped,
 w_c = 1 / (4 tau) (5 rad/s for tau = 50 ms; both poles at -1/(2 tau)). The feed-forward
 supplies the steady drag and the weight's axial component as soon as sigma, theta or the
 command change, so the integral only carries the model's residual (the rudder's share of
-the drag, the difference between |v| and the axial velocity) and a command or a dive does
-not wait for the integral time 1/a. Anti-windup: the integral update of pid.integral_update
+the drag, the difference between |v| and the axial velocity) and a dive does not wait for
+the integral time 1/a; a step of the command, which the feed-forward passes straight on,
+is answered faster than the designed loop and overshoots (ramp a changing command).
+Anti-windup: the integral update of pid.integral_update
 (clamping by default), on the saturated command.
 
 Start (`start`): the thrust starts at the equilibrium of the initial state,
@@ -42,6 +44,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..cavity import correlations
 from ..common import constants as c
 from ..common.errors import ModelInputError
 from ..vehicle.forces import cavitator_drag_coefficient
@@ -50,8 +53,10 @@ from .tracking_differentiator import check_finite, check_state, check_step
 
 DESIGN_SPEED = c.SPEED_NOMINAL
 """m/s: the commanded speed of every scenario, the design's linearisation point."""
-DESIGN_SIGMA = 0.035
-"""Cavitation number of the 1.8 m cavity the scenarios hold (Savchenko's length law)."""
+DESIGN_SIGMA = correlations.sigma_for_savchenko_length(c.CAVITY_LENGTH_REF,
+                                                      c.CAVITATOR_DIAMETER)
+"""Cavitation number of the 1.8 m cavity the scenarios hold (Savchenko's length law),
+0.0353."""
 DEFAULT_TIME_CONSTANT = 0.05
 """s: thrust response of the propulsion (an assumption: the paper is silent)."""
 DEFAULT_MAX_THRUST = 3000.0

@@ -80,7 +80,7 @@ def test_design_gains_give_the_stated_loop():
     roots = np.sort(np.roots(poly).real)
     assert roots == pytest.approx([-1.0 / (2.0 * tau)] * 2 + [-k_d / M], rel=1e-4)
     # the numbers the docs state
-    assert (d.crossover, d.kp, d.ki) == pytest.approx((5.0, 38.0, 285.8), rel=1e-3)
+    assert (d.crossover, d.kp, d.ki) == pytest.approx((5.0, 38.0, 285.9), rel=1e-3)
     assert math.degrees(d.phase_margin) == pytest.approx(76.3, abs=0.1)
     assert d.bandwidth == pytest.approx(6.44, abs=0.01)
 
