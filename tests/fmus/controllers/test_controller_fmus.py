@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -13,6 +14,7 @@ from fmus.controllers.adrc import AdrcPitch
 from fmus.controllers.depth_loop import DepthLoop
 from fmus.controllers.pid import PidPitch
 from fmus.controllers.roles import role_interface
+from fmus.controllers.trim_schedule import SCHEDULE_FILE, TrimSchedule
 from fmus.controllers.ventilation import ConstantVentilation, PiVentilation
 
 # steps: (dt, inputs), with a change of step size half way
@@ -24,12 +26,24 @@ STEPS_DEPTH = [(1e-2, {"depth_ref": 5.0, "depth": 0.05 * k, "depth_rate": 0.5})
 STEPS_VENT = [(1e-2, {"depth": 0.1 * k, "speed": 70.0, "cavity.length": 1.8 - 0.01 * k,
                       "cavity.length_ref": 1.8}) for k in range(60)]
 KW = {"cavity.length": "cavity_length", "cavity.length_ref": "cavity_length_ref"}
+SCHEDULE = Path(__file__).resolve().parents[3] / "fmus" / "controllers" / "data" / SCHEDULE_FILE
+
+
+def depth_without_trim(**_: object) -> DepthLoop:
+    return DepthLoop()
+
+
+def depth_with_shipped_trim(**_: object) -> DepthLoop:
+    return DepthLoop(trim_pitch=TrimSchedule.load(SCHEDULE).pitch(70.0, 1.8))
+
 
 CASES = [
     ("PitchADRC", AdrcPitch, {}, STEPS_PITCH, "delta_h", "delta_h"),
     ("PitchADRC", AdrcPitch, {"wo": 80.0, "b0": 400.0}, STEPS_PITCH, "eso.z3", "z3"),
     ("PitchPID", PidPitch, {"kp": 0.5}, STEPS_PITCH, "delta_h", "delta_h"),
-    ("DepthLoop", DepthLoop, {}, STEPS_DEPTH, "theta_ref", "theta_ref"),
+    ("DepthLoop", depth_with_shipped_trim, {}, STEPS_DEPTH, "theta_ref", "theta_ref"),
+    ("DepthLoop", depth_without_trim, {"trim_feedforward": False}, STEPS_DEPTH, "theta_ref",
+     "theta_ref"),
     ("VentilationConstant", ConstantVentilation, {"mass_flow": 0.01}, STEPS_VENT,
      "ventilation.mass_flow", "mass_flow"),
     ("VentilationPI", PiVentilation, {"kp": 0.05}, STEPS_VENT, "ventilation.mass_flow",

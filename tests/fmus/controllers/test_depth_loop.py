@@ -108,3 +108,23 @@ def test_non_finite_input_names_the_variable(name: str) -> None:
 def test_paper_gains_are_the_defaults() -> None:
     p = DepthLoop().params
     assert (p.kp, p.ki, p.kd) == (0.0524, 0.0052, 0.0122)
+
+
+def test_trim_pitch_is_commanded_at_rest_and_in_steady_flight() -> None:
+    """With the trim pitch the loop commands it before its first step and, once the
+    vehicle holds the commanded depth, with no integral left to supply it."""
+    trim = 0.0446
+    ctrl = DepthLoop(trim_pitch=trim)
+    assert ctrl.theta_ref == trim
+    for _ in range(200):
+        theta = ctrl.step(1e-2, depth_ref=5.0, depth=5.0, depth_rate=0.0)
+    assert theta == pytest.approx(trim, abs=1e-12)
+    assert ctrl.integral == 0.0
+    assert ctrl.signals()["trim_pitch"] == trim
+
+
+def test_trim_pitch_inside_the_pitch_limit() -> None:
+    with pytest.raises(ModelInputError, match="trim_pitch"):
+        DepthLoop(trim_pitch=0.3)
+    with pytest.raises(ModelInputError, match="trim_pitch"):
+        DepthLoop(trim_pitch=float("nan"))
