@@ -127,6 +127,9 @@ class Cavity(SupercavSlave):
             "(pi Rn^2) or 'zero'", _D.closure),
         Var("initial_state", "parameter", "1", "'steady' (steady cavity for the initial "
             "inputs) or 'empty' (growth from nothing)", _D.initial_state),
+        Var("drift_force", "parameter", "1", "cavitator force that drives the axis drift: "
+            "'normal' (default: normal to the cavitator's velocity, its lift) or 'side' "
+            "(body side force rotated into the launch frame)", _D.drift_force),
         Var("stop_on_collapse", "parameter", "1", "end the run with an error when the "
             "cavity becomes shorter than the body", True),
     )
@@ -138,7 +141,8 @@ class Cavity(SupercavSlave):
             station_s=tuple(self.view("station[{}].s").tolist()),
             slice_every=self.value("slice_every"), max_slices=self.value("max_slices"),
             leakage_area=self.value("leakage_area"), twin_vortex=self.value("twin_vortex"),
-            closure=self.value("closure"), initial_state=self.value("initial_state"))
+            closure=self.value("closure"), initial_state=self.value("initial_state"),
+            drift_force=self.value("drift_force"))
         model = CavityModel(params)
         if model.kernels == "numpy":
             self.log("Cavity: running the numpy code, the same numbers slower (compiled "

@@ -120,6 +120,9 @@ class Vehicle(SupercavSlave):
             "law, for cross-checks)", _D.planing_law),
         Var("planing_frame", "parameter", "1", "frame of the planing momentum derivative",
             _D.planing_frame),
+        Var("planing_integration", "parameter", "1", "'exact' (default: Paryshev's force "
+            "integrated over the wetted length, continuous in the immersion) or 'sections' "
+            "(each section at its station)", _D.planing_integration),
         Var("thrust_mode", "parameter", "1", "'cancel_drag' (thrust equals the cavitator "
             "drag: constant speed) or 'input'", _D.thrust_mode),
     )
@@ -131,6 +134,7 @@ class Vehicle(SupercavSlave):
                for name, *_ in _VECTOR_PARAMETERS},
             station_s=tuple(self.view("station[{}].s").tolist()),
             planing_law=self.value("planing_law"), planing_frame=self.value("planing_frame"),
+            planing_integration=self.value("planing_integration"),
             thrust_mode=self.value("thrust_mode"))
 
     def check_parameters(self) -> None:
