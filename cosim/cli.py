@@ -2,7 +2,9 @@
 
 Every command returns an exit code: 0 for success, 1 for a user error (bad system file,
 missing FMU or file, bad option), 2 for a run that an FMU stopped (its partial results are
-written first), 130 when interrupted. A user error prints one line on stderr, no traceback.
+written first), 128 + the signal number when SIGINT, SIGTERM or SIGHUP stopped a run (130,
+143, 129; its partial results are written first). A user error prints one line on stderr,
+no traceback.
 """
 
 from __future__ import annotations
@@ -87,23 +89,67 @@ def _format_metric(value: Any) -> str:
     return "n/a" if value is None else str(value)
 
 
+def _output_folder(out: Path, force: bool) -> Path:
+    """Check `--out` before anything runs; return the temporary sibling to write into.
+
+    The results are written there and renamed into place once complete, so a folder is
+    never half-overwritten; an existing folder with files in it needs `--force`."""
+    import tempfile
+
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is an existing file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ValueError(f"--out {out} already holds results (pass --force to replace "
+                         "them, or choose another folder)")
+    from .files import private_to_public
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    private_to_public(staging, directory=True)
+    return staging
+
+
+def _move_into_place(staging: Path, out: Path) -> None:
+    import shutil
+    import tempfile
+
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        out.rename(old / out.name)
+        staging.rename(out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        staging.rename(out)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .master import simulate
+    import shutil
+
+    from .master import exit_status_of_signal, simulate, stop_on_signals
 
     system = _load(args, stop_time=args.stop_time, step=args.step,
                    output_interval=args.output_interval, algorithm=args.algorithm)
     progress = False if args.quiet else None
-    result = simulate(system, progress=progress)
     out = Path(args.out) if args.out else Path("results") / system.name
-    written = result.write_outputs(out, plot=args.plot)
+    staging = _output_folder(out, args.force)
+    try:
+        # a signal while the results are written only asks to stop: they are finished
+        with stop_on_signals():
+            result = simulate(system, progress=progress, spool_dir=staging)
+            written = result.write_outputs(staging, plot=args.plot)
+            _move_into_place(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    written = {key: out / path.name for key, path in written.items()}
     if not args.quiet:
         for key, value in result.metrics().items():
             if key != "status":
                 print(f"{key:30s} {_format_metric(value)}")
         print(f"wrote {', '.join(str(p) for p in written.values())}")
     if result.status.startswith("interrupted"):
-        print(f"supercav run: {result.status_line()}", file=sys.stderr)
-        return 130
+        print(f"supercav run: {result.status_line()} (partial results in {out})",
+              file=sys.stderr)
+        return exit_status_of_signal(result.stop_signal or 2)
     if not result.ok:
         print(f"supercav run: {result.status_line()} (partial results in {out})",
               file=sys.stderr)
@@ -212,7 +258,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         if not paths:
             raise FileNotFoundError(f"no FMUs in {folder} (build them with `supercav build`)")
     problems = validate_paths(paths)
-    return min(problems, 125)  # the exit status is the number of problems
+    return 1 if problems else 0  # the count is in the summary line
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -232,6 +278,12 @@ def _cmd_train_dqn(args: argparse.Namespace) -> int:
 
     rest = args.train_args
     return train_main(rest[1:] if rest[:1] == ["--"] else rest)
+
+
+def _cmd_eval_ventilation(args: argparse.Namespace) -> int:
+    from .rl.evaluate import run as eval_run
+
+    return eval_run(args)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -312,8 +364,16 @@ def _system_options(p: argparse.ArgumentParser) -> None:
                    help="do not build missing FMUs into the default folder build/fmus")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a bad option a user error like any other: exit status 1."""
+
+    def error(self, message: str) -> Any:
+        self.print_usage(sys.stderr)
+        self.exit(1, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="supercav",
         description="FMI co-simulation and control of ventilated supercavitating vehicles")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -336,6 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME)")
     p.add_argument("--plot", action="store_true", help="also write the PNG panels")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics listing")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results already in the output folder")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("list", help="list the built-in scenarios")
@@ -374,6 +436,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("train_args", nargs=argparse.REMAINDER,
                    help="options of the training script (see `supercav train-dqn --help`)")
     p.set_defaults(func=_cmd_train_dqn)
+
+    p = sub.add_parser("eval-ventilation",
+                       help="the DQN policy and the PI rival on a held-out set of scenarios")
+    p.add_argument("--policy", help="policy .npz (default: the shipped one)")
+    p.add_argument("--episodes", type=int, help="held-out scenarios (default 100)")
+    p.add_argument("--seed", type=int, help="seed of the held-out set (default 20000, which "
+                                            "training never uses)")
+    p.add_argument("--duration", type=float, help="s per scenario (default 5)")
+    p.add_argument("--cavity-dt", type=float,
+                   help="internal step of the cavity model, s (default 5e-4)")
+    p.add_argument("--json", action="store_true", help="print the full report as JSON")
+    p.set_defaults(func=_cmd_eval_ventilation)
 
     p = sub.add_parser("report", help="regenerate every figure and number of the paper's "
                                       "Section 5 into a report")

@@ -9,6 +9,17 @@ from pathlib import Path
 from typing import IO, Any
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def private_to_public(path: str | Path, directory: bool = False) -> None:
+    """Give a file or folder made by `tempfile` (0600 / 0700) the usual permissions."""
+    os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+
+
 def atomic_write(path: str | Path, write: Callable[[IO[Any]], None], binary: bool = False) -> Path:
     """Call `write(file)` on a temporary file beside `path`, then move it into place.
 
@@ -25,6 +36,7 @@ def atomic_write(path: str | Path, write: Callable[[IO[Any]], None], binary: boo
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
+        private_to_public(tmp)
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -308,7 +308,13 @@ def load_system(source: str | Path | dict[str, Any], *, fmu_dir: str | Path | No
     if isinstance(overrides, list):
         overrides = dict(parse_assignment(x) for x in overrides)
     if isinstance(swaps, list):
-        swaps = dict(parse_swap(x) for x in swaps)
+        pairs = [parse_swap(x) for x in swaps]
+        swaps = dict(pairs)
+        repeated = sorted({comp for comp, _ in pairs if sum(c == comp for c, _ in pairs) > 1})
+        if repeated:
+            raise SystemFileError([f"--swap {comp}: given {sum(c == comp for c, _ in pairs)} "
+                                   "times; a component takes one FMU" for comp in repeated],
+                                  "<command line>")
     loader = _Loader(label, raw, Path(fmu_dir) if fmu_dir else default_fmu_dir())
     system = loader.load(overrides or {}, swaps or {}, stop_time, step, output_interval,
                          algorithm)
@@ -799,6 +805,12 @@ class _Loader:
                     self.err(comp.label, f"input {v.name} is not driven and has no start "
                                          "value: connect it, drive it with a signal, or set "
                                          "it under parameters")
+                if key in driver and key in self.origin:
+                    # the master overwrites a driven input before the first step: a --set
+                    # on it would be ignored without a word
+                    self.err(self.origin[key], f"input {key} is driven by {driver[key]}, "
+                                               "which overwrites any value set on it; set "
+                                               "what drives it, or remove that connection")
 
     def _drive(self, driver: dict[str, str], target: str, by: str) -> None:
         if target in driver:

@@ -201,6 +201,29 @@ def not_applicable(md: Any, check: str) -> str | None:
 
 
 # ---------------------------------------------------------------------- parent side
+def archive_problems(path: Path) -> list[str]:
+    """Entries of the FMU archive that an importer refuses to extract (FMPy's `extract`
+    among them) or that would land outside the folder it extracts into: backslashes, a
+    drive letter or a leading slash, a `..` component."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+    except (OSError, zipfile.BadZipFile) as err:
+        return [f"not a readable ZIP archive: {err}"]
+    problems = []
+    for name in names:
+        if "\\" in name:
+            problems.append(f"archive entry {name!r} has a backslash (FMI: forward slashes)")
+        elif ":" in name or name.startswith("/"):
+            problems.append(f"archive entry {name!r} is an absolute path (a drive, device or "
+                            "leading slash)")
+        elif ".." in name.split("/"):
+            problems.append(f"archive entry {name!r} climbs out of the FMU folder (..)")
+    return problems
+
+
 def check_fmu(path: str | Path, options: CheckOptions | None = None) -> list[CheckResult]:
     """Run every check on one FMU; the FMU's binary is only ever loaded in child processes."""
     from fmpy import read_model_description
@@ -215,6 +238,7 @@ def check_fmu(path: str | Path, options: CheckOptions | None = None) -> list[Che
         problems = validate_fmu(str(path))
     except Exception as err:  # a broken archive or XML is a finding, not a crash
         problems = [f"validate_fmu raised {err!r}"]
+    problems = list(problems) + archive_problems(path)
     results = [CheckResult(name, "validate", "fail" if problems else "pass",
                            "; ".join(" ".join(str(p).split()) for p in problems) if problems
                            else "no problem reported")]
