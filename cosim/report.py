@@ -1,8 +1,9 @@
 """`supercav report`: rerun the paper's Section 5 and write DIR/index.md and DIR/index.html.
 
 Stages: the cavity sweep (Fig. 10); every built-in scenario once, plus the variants where a
-corrected formula choice changes a result (planing law for the uncontrolled run, the depth
-loop's rate feed-forward, the leakage reference area and a PI rival under Eq. 59); the DQN
+corrected formula choice or a design of ours changes a result (planing law for the
+uncontrolled run, the depth loop's trim and rate feed-forwards and the propulsion against
+the paper's literal loop, the leakage reference area and a PI rival under Eq. 59); the DQN
 test episodes with the shipped policy (Fig. 12); then the findings (numbers in
 cosim.report_findings), the extra figures (cosim.report_figures) and the two index files.
 
@@ -106,10 +107,15 @@ def run_specs() -> list[RunSpec]:
                 extra_record=("pitch.eso.z2", "pitch.td.v2")),
         RunSpec("depth-adrc-constant-cavity", "depth-adrc-constant-cavity"),
         RunSpec("depth-fixed-ventilation", "depth-fixed-ventilation"),
-        RunSpec("depth-dqn-adrc", "depth-dqn-adrc", "rate feed-forward on (default)"),
-        RunSpec("depth-dqn-adrc--no-feedforward", "depth-dqn-adrc",
-                "rate feed-forward off (literal Eq. 37)",
-                overrides={"depth.rate_feedforward": False}),
+        RunSpec("depth-dqn-adrc", "depth-dqn-adrc",
+                "trim and rate feed-forward, speed hold (default)"),
+        RunSpec("depth-dqn-adrc--no-trim", "depth-dqn-adrc",
+                "no trim feed-forward (rate feed-forward and speed hold kept)",
+                overrides={"depth.trim_feedforward": False}),
+        RunSpec("depth-dqn-adrc--paper", "depth-dqn-adrc",
+                "paper's literal loop: Eq. 37 alone, thrust cancels the cavitator drag",
+                overrides={"depth.trim_feedforward": False, "depth.rate_feedforward": False,
+                           "vehicle.thrust_mode": "cancel_drag"}),
         RunSpec("depth-dqn-pid", "depth-dqn-pid", "PID pitch (Eq. 60)"),
     ]
     for area in ("cavity", "cavitator"):
@@ -450,7 +456,7 @@ def collect_findings(outcomes: dict[str, RunOutcome], sweep: list[dict[str, Any]
                                                          variant=o.spec.variant))
     depth_keys = ["depth.rise_time", "depth.settling_time", "depth.overshoot",
                   "depth.steady_error"]
-    for name in ("depth-dqn-adrc", "depth-dqn-adrc--no-feedforward"):
+    for name in ("depth-dqn-adrc", "depth-dqn-adrc--no-trim", "depth-dqn-adrc--paper"):
         o = outcomes[name]
         out += _with(o, depth_keys, lambda r, o=o: depth_findings(
             r, run=o.spec.name, variant=o.spec.variant))
@@ -556,12 +562,12 @@ def draw_figures(root: Path, outcomes: dict[str, RunOutcome], sweep_csv: Path | 
 
     series = _results(outcomes, {"depth-dqn-adrc": "DQN + ADRC",
                                  "depth-dqn-pid": "DQN + PID",
-                                 "depth-dqn-adrc--no-feedforward": "DQN + ADRC, no FF"})
+                                 "depth-dqn-adrc--paper": "DQN + ADRC, paper's literal loop"})
     png = figs.fig17_depth(fig_dir / "fig17_depth_control.png", series,
                            CAVITY_LENGTH_REF) if series else None
     add("Fig. 17", "Depth step 0 -> 5 m with DQN ventilation: cavity length (a), mass flow "
         "(b), depth (c), planing force (d), pitch, planing moment; ADRC, PID, and ADRC "
-        "without the depth loop's rate feed-forward.",
+        "with the paper's literal depth loop and no propulsion model.",
         [_rel(png, root), *_run_pngs(outcomes["depth-dqn-adrc"], root,
                                      ("depth.png", "cavity.png", "planing.png"))])
     return entries
