@@ -188,6 +188,12 @@ class TrimPoint:
         return "\n".join(lines)
 
 
+def _describe(condition: TrimCondition) -> str:
+    cavity = (f"cavity {condition.cavity_length:g} m" if condition.cavity_length is not None
+              else f"sigma_c {condition.sigma_c:g}")
+    return f"{condition.speed:g} m/s, depth {condition.depth:g} m, {cavity}"
+
+
 class _Evaluator:
     """Accelerations of the vehicle in its steady cavity for a trial (theta, delta_h)."""
 
@@ -250,7 +256,7 @@ class _Evaluator:
         if not np.all(geometry.inside):
             raise NoTrimError(
                 f"the steady cavity ({cav.length:.3f} m) does not reach every body station: "
-                f"the body sticks out of its cavity")
+                f"the body ({self.vehicle_params.body_length:g} m) sticks out of it")
         block = np.vstack([getattr(geometry, f) for f in GEOMETRY_FIELDS])
         return block, cav, mdot
 
@@ -361,13 +367,13 @@ def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
     try:
         acc, ang, thrust, block, cav, mdot = ev.accelerations(theta, delta_h)
     except ModelValidityError as exc:
-        raise NoTrimError(f"no steady level flight at {condition}: {exc}") from exc
+        raise NoTrimError(f"no steady level flight at {_describe(condition)}: {exc}") from exc
     worst = max(float(np.max(np.abs(acc))), float(np.max(np.abs(ang))))
     if not worst <= ACCELERATION_TOL:
         why = f"; last model error: {failures[-1]}" if failures else ""
         raise NoTrimError(
-            f"no steady level flight found at {condition.speed} m/s, depth "
-            f"{condition.depth} m: the search stopped at theta = {theta * 1e3:.3f} mrad, "
+            f"no steady level flight found at {_describe(condition)}: the search stopped at "
+            f"theta = {theta * 1e3:.3f} mrad, "
             f"delta_h = {delta_h * 1e3:.3f} mrad with residual accelerations "
             f"{acc[1]:.3g} m/s^2 (normal) and {ang[2]:.3g} rad/s^2 (pitch) "
             f"({message}){why}")
