@@ -61,7 +61,7 @@ class VehicleParams:
     planing_law: str = "paryshev"
     planing_frame: str = "water_plane"
     planing_integration: str = "exact"
-    planing_subsections: int = 4
+    planing_subsections: int = 2
     thrust_mode: str = "cancel_drag"
     dt: float = c.DT_INTERNAL
     initial_time: float = 0.0
