@@ -661,6 +661,18 @@ class VehicleModel(CopiedByState):
                   speed, thrust, -py, -vly]
         return values, r, d, (mcy, mcz)
 
+    def state_derivative(self) -> np.ndarray:
+        """dy/dt at the current state and the last inputs, in state order (13: position of
+        the centre of mass (launch), body velocity, quaternion, body angular velocity), by
+        the integration kernel's own right-hand side, without advancing. With set_state()
+        and evaluate() this is the vector field a trim or a linearisation needs."""
+        self._require_initialized()
+        if not self._prepared or self._cone:
+            self._prepare()  # as _evaluate_outputs does
+        if self._f is None:
+            self._f = self._rhs()
+        return np.array(self._f(*self._y.tolist()[3:]))
+
     def output_vector(self) -> list[float]:
         """The scalar outputs in the order of OUTPUT_VECTOR, as floats: the same numbers as
         outputs(), without building it (the FMU's per-step path)."""

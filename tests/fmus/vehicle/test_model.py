@@ -276,6 +276,25 @@ def test_outputs_are_consistent() -> None:
     assert m.depth == -m.position[1]
 
 
+def test_state_derivative_is_the_kernels_right_hand_side() -> None:
+    p = VehicleParams(initial_attitude=(0.1, 0.05, 0.2), initial_omega=(0.1, 0.2, 0.3))
+    m = VehicleModel(p)
+    m.initialize(_planing_inputs(p))
+    d = m.state_derivative()
+    assert d[0:3] == pytest.approx(m.velocity_launch, rel=1e-14)
+    assert d[3:6] == pytest.approx(m.acceleration, rel=1e-14)
+    assert d[10:13] == pytest.approx(m.angular_acceleration, rel=1e-14)
+    state = m.get_state()
+    fine = VehicleModel(replace(p, dt=1e-7))
+    fine.initialize(_planing_inputs(p))
+    fine.advance(1e-7, _planing_inputs(p))  # the quaternion moves at d[6:10]
+    assert (fine.quaternion - m.quaternion) / 1e-7 == pytest.approx(d[6:10], rel=1e-5)
+    m.advance(1e-4, _planing_inputs(p))
+    m.set_state(state)
+    m.evaluate(_planing_inputs(p))
+    assert np.array_equal(m.state_derivative(), d)  # a function of (state, inputs)
+
+
 def test_initialize_resets_the_outputs() -> None:
     p = VehicleParams()
     m = VehicleModel(p)
