@@ -18,6 +18,7 @@ Tolerances, and why:
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -49,6 +50,18 @@ ECOS_ATOL = 1e-6
 CHAIN_OUTPUTS = ["source.y", "gain.y", "integrator.x"]
 STOP, STEP = 1.0, 0.01
 
+
+def _libcosim_unavailable_reason() -> str | None:
+    if importlib.util.find_spec("libcosimpy") is not None:
+        return None
+    if sys.version_info < (3, 11):
+        return "libcosimpy 0.0.6 has no wheel for Python 3.10 (the test extra skips it there)"
+    return "libcosimpy is not installed (pip install -e \".[test]\")"
+
+
+needs_libcosim = pytest.mark.skipif(
+    _libcosim_unavailable_reason() is not None,
+    reason=f"libcosim unavailable: {_libcosim_unavailable_reason()}")
 needs_ecos = pytest.mark.skipif(ecos_unavailable_reason() is not None,
                                 reason=f"ecos unavailable: {ecos_unavailable_reason()}")
 
@@ -88,6 +101,7 @@ def test_reference_loop_is_jacobi_with_the_parameters(reference) -> None:
     assert x[-1] > 1.0  # it moved
 
 
+@needs_libcosim
 def test_libcosim_runs_the_ssp_like_fmpy(chain_ssp: Path, reference) -> None:
     got = run_ssp_libcosim(chain_ssp, STOP, STEP, CHAIN_OUTPUTS)
     np.testing.assert_allclose(got["time"], reference["time"], rtol=0, atol=1e-12)
@@ -96,6 +110,7 @@ def test_libcosim_runs_the_ssp_like_fmpy(chain_ssp: Path, reference) -> None:
                                    atol=LIBCOSIM_TOL, err_msg=name)
 
 
+@needs_libcosim
 def test_libcosim_runs_an_unzipped_ssp_folder(chain: SspSystem, tmp_path: Path,
                                               reference) -> None:
     folder = write_ssp(chain, tmp_path / "chain")
@@ -105,6 +120,7 @@ def test_libcosim_runs_an_unzipped_ssp_folder(chain: SspSystem, tmp_path: Path,
                                rtol=LIBCOSIM_TOL, atol=LIBCOSIM_TOL)
 
 
+@needs_libcosim
 def test_libcosim_times_are_whole_nanoseconds(chain_ssp: Path) -> None:
     assert seconds_to_ns(0.01) == 10_000_000
     assert seconds_to_ns(1e-4) == 100_000
@@ -130,6 +146,7 @@ def _master_chain(fmu_dir: Path, method: str = "jacobi"):
         "record": {"variables": CHAIN_OUTPUTS}}, fmu_dir=fmu_dir)
 
 
+@needs_libcosim
 def test_master_exported_ssp_runs_in_libcosim(fmu_dir: Path, tmp_path: Path,
                                               reference) -> None:
     export_ssp = pytest.importorskip("cosim.ssp").export_ssp
@@ -141,6 +158,7 @@ def test_master_exported_ssp_runs_in_libcosim(fmu_dir: Path, tmp_path: Path,
                                    atol=LIBCOSIM_TOL, err_msg=name)
 
 
+@needs_libcosim
 def test_master_jacobi_matches_libcosim(fmu_dir: Path, tmp_path: Path) -> None:
     simulate = pytest.importorskip("cosim.master").simulate
     export_ssp = pytest.importorskip("cosim.ssp").export_ssp
@@ -194,6 +212,7 @@ def _libcosim_in_child(ssp: Path, stop: float, step: float, variables: list[str]
         return {name: data[name] for name in data.files}
 
 
+@needs_libcosim
 def test_closed_loop_ssp_in_libcosim_matches_the_master(fmu_dir: Path,
                                                         tmp_path: Path) -> None:
     """depth-dqn-adrc (Vehicle, Cavity, DepthLoop, PitchADRC, VentilationDQN) exported as

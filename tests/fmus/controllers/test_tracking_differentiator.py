@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
+from scipy.linalg import expm, expm_cond
 
 from fmus.common.errors import ModelInputError
 from fmus.controllers.tracking_differentiator import TrackingDifferentiator, td_matrices
@@ -21,8 +21,18 @@ def test_matrices_are_the_zoh_of_the_continuous_system(a: float, dt: float) -> N
     aug[:2, :2], aug[:2, 2] = acont, bcont
     ead = expm(aug * dt)
     ad, bd = td_matrices(a, dt)
-    np.testing.assert_allclose(ad, ead[:2, :2], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(bd, ead[:2, 2], rtol=1e-12, atol=1e-14)
+    # How close expm can be: scipy's scaling and squaring is built for a backward error of
+    # at most u (unit roundoff), so its forward error is at most cond * u * ||E|| (cond:
+    # expm_cond, the relative condition number in the Frobenius norm; E = expm(aug dt)),
+    # plus a few u * ||E|| of rounding in the Pade solve and the squarings; the closed form
+    # adds a few u * ||E|| of its own (a handful of operations on terms no larger than
+    # ||E||). Normwise, so it applies to every entry, also the tiny ones (a = 50, dt = 0.3:
+    # cond = 5.3e3, entries down to 1e-7). The factor 16 covers the constants: the measured
+    # worst over a in [0.1, 200], dt in [1e-5, 2] is 4.5.
+    unit_roundoff = np.finfo(float).eps / 2
+    atol = 16 * unit_roundoff * (1.0 + expm_cond(aug * dt)) * np.linalg.norm(ead)
+    np.testing.assert_allclose(ad, ead[:2, :2], rtol=0, atol=atol)
+    np.testing.assert_allclose(bd, ead[:2, 2], rtol=0, atol=atol)
 
 
 @pytest.mark.parametrize("dt", [1e-4, 1e-2, 0.5, 5.0])
