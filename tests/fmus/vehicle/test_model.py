@@ -285,10 +285,14 @@ def test_state_derivative_is_the_kernels_right_hand_side() -> None:
     assert d[3:6] == pytest.approx(m.acceleration, rel=1e-14)
     assert d[10:13] == pytest.approx(m.angular_acceleration, rel=1e-14)
     state = m.get_state()
-    fine = VehicleModel(replace(p, dt=1e-7))
+    # the quaternion moves at d[6:10]: Richardson's difference of one and two steps
+    fine = VehicleModel(replace(p, dt=1e-6))
     fine.initialize(_planing_inputs(p))
-    fine.advance(1e-7, _planing_inputs(p))  # the quaternion moves at d[6:10]
-    assert (fine.quaternion - m.quaternion) / 1e-7 == pytest.approx(d[6:10], rel=1e-5)
+    fine.advance(1e-6, _planing_inputs(p))
+    one = (fine.quaternion - m.quaternion) / 1e-6
+    fine.advance(1e-6, _planing_inputs(p))
+    two = (fine.quaternion - m.quaternion) / 2e-6
+    assert 2.0 * one - two == pytest.approx(d[6:10], rel=1e-7)
     m.advance(1e-4, _planing_inputs(p))
     m.set_state(state)
     m.evaluate(_planing_inputs(p))
