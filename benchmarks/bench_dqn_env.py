@@ -25,7 +25,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(ROOT))
 
-from cosim.rl.cavity_env import LEVELS, CavityLengthEnv  # noqa: E402
+from cosim.rl.cavity_env import LEVELS  # noqa: E402
+from cosim.rl.cavity_env import CavityLengthEnv as _Env  # noqa: E402
+
+
+def CavityLengthEnv(**kw: object) -> _Env:  # noqa: N802
+    """The paper's set-up (steady starts, absolute levels): what this benchmark measures."""
+    return _Env(scenario="paper", level_mode="absolute", features="state", **kw)
+
 from fmus.cavity.model import (  # noqa: E402
     CavityInputs,
     CavityModel,

@@ -12,8 +12,12 @@ maps to roles. Definitions (also in docs/master.md):
 - overshoot: largest excursion beyond the final command value in the step's direction, in
   the signal's units (0 when it never passes it);
 - steady-state error: mean |command - response| over the last 10 % of the run;
-- cavity length mean and maximum deviation |L - L_ref|: over t >= start + 0.5 s (the start
-  transient of the cavity is excluded);
+- cavity length mean: over t >= start + 0.5 s (the start transient of the cavity is
+  excluded);
+- cavity settling time: from the start to the first sample after which |L - L_ref| <=
+  10 % of L_ref for good (0 when always inside; NaN when the last sample is outside);
+- cavity length maximum deviation |L - L_ref|: over t >= start + max(0.5 s, settling time)
+  (after settling), over t >= start + 0.5 s when the cavity never settles;
 - speed maximum deviation |V - V_command|: over t >= start + 0.5 s, like the cavity length;
 - peak magnitude: max over time of the Euclidean norm of the given components.
 """
@@ -43,6 +47,7 @@ ROLES: dict[str, str] = {
 }
 METRIC_OPTIONS: dict[str, float] = {
     "transient_s": 0.5,      # cavity and speed metrics start this long after the start
+    "cavity_band": 0.1,      # cavity settling band, fraction of L_ref
     "final_fraction": 0.1,   # steady-state error window: last fraction of the run
     "settling_band": 0.02,   # settling band, fraction of the step size
 }
@@ -135,6 +140,35 @@ def max_abs_deviation(t: np.ndarray, y: np.ndarray, ref: np.ndarray | float,
     return float(np.max(np.abs(y[mask] - ref[mask]))) if mask.any() else math.nan
 
 
+def cavity_settling_time(t: np.ndarray, length: np.ndarray, ref: np.ndarray | float,
+                         band: float = 0.1) -> float:
+    """Time from t[0] to the first sample after which |L - L_ref| <= band L_ref for good:
+    0 when every sample is inside, NaN when the last one is outside (never settles)."""
+    t, length = np.asarray(t, float), np.asarray(length, float)
+    ref = np.broadcast_to(np.asarray(ref, float), length.shape)
+    if t.size == 0:
+        return math.nan
+    outside = ~(np.abs(length - ref) <= band * np.abs(ref))  # NaN counts as outside
+    if not outside.any():
+        return 0.0
+    last = int(np.flatnonzero(outside)[-1])
+    if last == t.size - 1:
+        return math.nan
+    return float(t[last + 1] - t[0])
+
+
+def cavity_max_dev_after_settling(t: np.ndarray, length: np.ndarray,
+                                  ref: np.ndarray | float, settling: float,
+                                  transient: float = 0.5) -> float:
+    """max |L - L_ref| over t >= t[0] + max(transient, settling); over t >= t[0] +
+    transient when the cavity never settles (settling NaN)."""
+    t = np.asarray(t, float)
+    if t.size == 0:
+        return math.nan
+    after = transient if not math.isfinite(settling) else max(transient, settling)
+    return max_abs_deviation(t, length, ref, float(t[0]) + after)
+
+
 def peak_magnitude(*components: np.ndarray) -> float:
     """max over time of sqrt(sum of squares of the components)."""
     if not components:
@@ -223,7 +257,10 @@ def compute_metrics(time: np.ndarray, get: Callable[[str], np.ndarray | None],
         out["cavity_length_mean_m"] = window_mean(t, length, t_from)
         length_ref = signal("cavity_length_ref")
         if length_ref is not None:
-            out["cavity_length_max_dev_m"] = max_abs_deviation(t, length, length_ref, t_from)
+            settle = cavity_settling_time(t, length, length_ref, opts["cavity_band"])
+            out["cavity_settling_time_s"] = settle
+            out["cavity_length_max_dev_m"] = cavity_max_dev_after_settling(
+                t, length, length_ref, settle, opts["transient_s"])
     speed, speed_ref = signal("speed"), signal("speed_ref")
     if isinstance(speed, np.ndarray) and speed_ref is not None and t.size:
         out["speed_max_dev_m_s"] = max_abs_deviation(t, speed, speed_ref,

@@ -26,7 +26,7 @@ import random
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +50,10 @@ class Args:
     decision_interval: float = 0.05
     total_time: float = 5.0
     cavity_dt: float = 5e-4
+    scenario: str = "wide"
+    features: str = "state_rates"
+    level_mode: str = "feedforward"
+    double: bool = True
     learning_rate: float = 1e-3
     buffer_size: int = 10_000
     batch_size: int = 64
@@ -83,6 +87,16 @@ def parse_args(argv: list[str] | None) -> Args:
                    help="episode duration, s (paper: 5)")
     p.add_argument("--cavity-dt", type=float, default=d.cavity_dt,
                    help="internal step of the cavity model, s")
+    p.add_argument("--scenario", choices=("wide", "paper"), default=d.scenario,
+                   help="training episodes: 'wide' (starts and disturbances, default) or "
+                        "'paper' (steady 1.8 m start, no disturbance)")
+    p.add_argument("--features", choices=("state_rates", "state"), default=d.features,
+                   help="observation (docs/dqn.md)")
+    p.add_argument("--level-mode", choices=("feedforward", "absolute"), default=d.level_mode,
+                   help="actions: factors on the steady-flow feed-forward, or the paper's "
+                        "absolute levels")
+    p.add_argument("--no-double", dest="double", action="store_false",
+                   help="plain DQN targets instead of double DQN")
     p.add_argument("--learning-rate", type=float, default=d.learning_rate)
     p.add_argument("--buffer-size", type=int, default=d.buffer_size)
     p.add_argument("--batch-size", type=int, default=d.batch_size)
@@ -185,7 +199,8 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 def export_policy(net: QNetwork, path: Path, *, obs_offset: np.ndarray, obs_scale: np.ndarray,
                   levels: np.ndarray, decision_interval: float, length_ref: float,
-                  metadata: dict[str, Any] | None = None, dtype: type = np.float32) -> Path:
+                  metadata: dict[str, Any] | None = None, dtype: type = np.float32,
+                  features: str = "state", level_mode: str = "absolute") -> Path:
     """Write the Q-network as the torch-free .npz that fmus/controllers/dqn_policy.py reads
     (an nn.Linear is y = x @ W.T + b: W keeps torch's (out, in) layout)."""
     linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
@@ -200,6 +215,7 @@ def export_policy(net: QNetwork, path: Path, *, obs_offset: np.ndarray, obs_scal
                   levels=np.asarray(levels, dtype=np.float64),
                   decision_interval=np.array(float(decision_interval)),
                   length_ref=np.array(float(length_ref)),
+                  features=np.array(features), level_mode=np.array(level_mode),
                   metadata=np.array(json.dumps(metadata or {}, default=str)))
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
@@ -290,7 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
 
     env = CavityLengthEnv(EnvConfig(decision_interval=args.decision_interval,
-                                    episode_time=args.total_time, cavity_dt=args.cavity_dt))
+                                    episode_time=args.total_time, cavity_dt=args.cavity_dt,
+                                    scenario=args.scenario, features=args.features,
+                                    level_mode=args.level_mode))
     env.action_space.seed(args.seed)
     n_obs, n_actions = env.observation_space.shape[0], int(env.action_space.n)
     q_network = QNetwork(n_obs, n_actions, args.hidden)
@@ -331,7 +349,11 @@ def main(argv: list[str] | None = None) -> int:
             if global_step > args.learning_starts and global_step % args.train_frequency == 0:
                 b_obs, b_act, b_rew, b_next, b_done = buffer.sample(args.batch_size)
                 with torch.no_grad():
-                    target_max = target_network(b_next).max(dim=1).values
+                    if args.double:  # the online net picks, the target net values
+                        best = q_network(b_next).argmax(dim=1, keepdim=True)
+                        target_max = target_network(b_next).gather(1, best).squeeze(1)
+                    else:
+                        target_max = target_network(b_next).max(dim=1).values
                     td_target = b_rew + args.gamma * target_max * (1.0 - b_done)
                 old_val = q_network(b_obs).gather(1, b_act[:, None]).squeeze(1)
                 loss = F.smooth_l1_loss(old_val, td_target)
@@ -350,6 +372,10 @@ def main(argv: list[str] | None = None) -> int:
                       "final_cavity_length": info["length"]})
         recent = np.mean([row["reward"] for row in curve[-50:]])
         bar.set_postfix(reward=f"{total:6.1f}", mean50=f"{recent:6.1f}", eps=f"{epsilon:.2f}")
+        if args.progress and (episode + 1) % 100 == 0:
+            bar.write(f"episode {episode + 1}/{args.episodes}: mean reward of the last 50 "
+                      f"{recent:.1f}, epsilon {epsilon:.2f}, "
+                      f"{time.perf_counter() - t_start:.0f} s")
     bar.close()
     wall = time.perf_counter() - t_start
 
@@ -369,13 +395,15 @@ def main(argv: list[str] | None = None) -> int:
         "env": asdict(cfg), "torch": torch.__version__,
     }
     export_kw = dict(obs_offset=env.obs_offset, obs_scale=env.obs_scale, levels=env.levels,
-                     decision_interval=cfg.decision_interval, length_ref=cfg.length_ref)
+                     decision_interval=cfg.decision_interval, length_ref=cfg.length_ref,
+                     features=cfg.features, level_mode=cfg.level_mode)
     policy_path = export_policy(q_network, out / "dqn_policy.npz", metadata=metadata,
                                 **export_kw)
 
     # the greedy test runs the exported numpy policy: the artefact the FMU ships
     policy = DqnPolicy.load(policy_path)
-    test_env = CavityLengthEnv(cfg)
+    # the paper's test: steady 1.8 m starts over the envelope, no disturbance
+    test_env = CavityLengthEnv(replace(cfg, scenario="paper"))
     tests = evaluate(policy, test_env, args.test_episodes, seed=args.test_seed)
     test_rewards = np.array([row["reward"] for row in tests])
     write_csv(out / "test_rewards.csv", tests)

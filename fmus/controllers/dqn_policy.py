@@ -4,18 +4,32 @@ The policy file is an `.npz` written by cosim/rl/train_dqn.py `export_policy`:
 
 | array | shape | meaning |
 |---|---|---|
-| W1, b1 | (H1, 3), (H1,) | first layer, `nn.Linear` layout (y = x @ W.T + b), then ReLU |
+| W1, b1 | (H1, N), (H1,) | first layer, `nn.Linear` layout (y = x @ W.T + b), then ReLU |
 | W2, b2 | (H2, H1), (H2,) | second layer, then ReLU |
-| W3, b3 | (A, H2), (A,) | output layer: one Q-value per ventilation level |
-| obs_offset, obs_scale | (3,), (3,) | obs = (raw - offset) / scale, raw = (depth, speed, length) |
-| levels | (A,) | ventilation mass flow of each action, kg/s, >= 0 |
+| W3, b3 | (A, H2), (A,) | output layer: one Q-value per action |
+| obs_offset, obs_scale | (N,), (N,) | obs = clip((raw - offset) / scale, -10, 10) |
+| levels | (A,) | per action, >= 0: a mass flow, kg/s, or a factor (`level_mode`) |
 | decision_interval | () | s between decisions the policy was trained with |
 | length_ref | () | cavity length the policy was trained to hold, m |
+| features | () | optional text, `FEATURES` key (default "state") |
+| level_mode | () | optional text, "absolute" (default) or "feedforward" |
 | metadata | () | JSON text: seed, episodes, rewards, timings (informative only) |
 
-The network only sees (depth, speed, length): it was trained for one reference length. For
-another reference the length is rescaled by `length_ref / cavity_length_ref`, so that the
-policy acts on the relative error; that is an extrapolation, flagged by `extrapolating`.
+Feature sets (`FEATURES`, raw values before the offset and scale):
+
+| set | raw features |
+|---|---|
+| state | depth m, speed m/s, cavity length m |
+| state_rates | state + rates since the last decision (0 at first): length, depth, speed |
+
+`level_mode` "absolute": action a gives `levels[a]` kg/s. "feedforward": it gives
+`levels[a] * steady_ventilation_flow(depth, speed, cavity_length_ref)`
+(fmus/controllers/ventilation.py, the same feed-forward as the PI rival's): the network
+chooses a correction of the steady flow, not the flow itself.
+
+The network was trained for one reference length. For another reference the length is
+rescaled by `length_ref / cavity_length_ref`, so that the policy acts on the relative error;
+that is an extrapolation, flagged by `extrapolating`.
 """
 
 from __future__ import annotations
@@ -31,14 +45,52 @@ from typing import Any
 import numpy as np
 
 from ..common.errors import ModelInputError, ModelValidityError
+from .ventilation import steady_ventilation_flow
 
-N_OBS = 3
 LAYERS = ("W1", "b1", "W2", "b2", "W3", "b3")
 REQUIRED = (*LAYERS, "obs_offset", "obs_scale", "levels", "decision_interval", "length_ref")
+FEATURES: dict[str, tuple[str, ...]] = {
+    "state": ("depth", "speed", "length"),
+    "state_rates": ("depth", "speed", "length", "length_rate", "depth_rate", "speed_rate"),
+}
+LEVEL_MODES = ("absolute", "feedforward")
+OBS_CLIP = 10.0
+"""Normalised observations are clipped to +-OBS_CLIP (a speed or pressure step makes a rate
+of hundreds of scale units for one decision)."""
+N_OBS = len(FEATURES["state"])
+"""Observations of the default feature set (files without a `features` entry)."""
 
 
-def _check_shapes(path: str, arrays: Mapping[str, np.ndarray]) -> None:
-    """Raise ModelValidityError unless the arrays chain into an MLP 3-H1-H2-A."""
+def raw_features(features: str, depth: float, speed: float, length: float,
+                 previous: tuple[float, float, float] | None = None,
+                 elapsed: float = 0.0) -> np.ndarray:
+    """The raw feature vector of `features` for the state (depth, speed, length) and the
+    state at the previous decision, `elapsed` s earlier (None: no previous decision, rates
+    0). The training environment calls this too: one definition of the observation."""
+    if features == "state":
+        return np.array([depth, speed, length], dtype=np.float64)
+    if features != "state_rates":
+        raise ModelInputError(f"unknown feature set {features!r}; known: {sorted(FEATURES)}")
+    if previous is None or not elapsed > 0.0:
+        rates = (0.0, 0.0, 0.0)
+    else:
+        rates = ((length - previous[2]) / elapsed, (depth - previous[0]) / elapsed,
+                 (speed - previous[1]) / elapsed)
+    return np.array([depth, speed, length, *rates], dtype=np.float64)
+
+
+def action_flow(level_mode: str, level: float, depth: float, speed: float,
+                length_ref: float) -> float:
+    """Mass flow, kg/s, of an action's level (see the module table)."""
+    if level_mode == "absolute":
+        return float(level)
+    if level_mode != "feedforward":
+        raise ModelInputError(f"unknown level_mode {level_mode!r}; known: {LEVEL_MODES}")
+    return float(level) * steady_ventilation_flow(depth, speed, length_ref)
+
+
+def _check_shapes(path: str, arrays: Mapping[str, np.ndarray], n_obs: int = N_OBS) -> None:
+    """Raise ModelValidityError unless the arrays chain into an MLP N-H1-H2-A."""
     ndims = {"W1": 2, "W2": 2, "W3": 2, "b1": 1, "b2": 1, "b3": 1, "obs_offset": 1,
              "obs_scale": 1, "levels": 1, "decision_interval": 0, "length_ref": 0}
     for name, ndim in ndims.items():
@@ -49,14 +101,14 @@ def _check_shapes(path: str, arrays: Mapping[str, np.ndarray]) -> None:
     n_actions = arrays["levels"].shape[0]
     if n_actions < 1:
         raise ModelValidityError(f"DQN policy file {path}: levels is empty")
-    expected = {"W1": (h1, N_OBS), "b1": (h1,), "W2": (h2, h1), "b2": (h2,),
-                "W3": (n_actions, h2), "b3": (n_actions,), "obs_offset": (N_OBS,),
-                "obs_scale": (N_OBS,)}
+    expected = {"W1": (h1, n_obs), "b1": (h1,), "W2": (h2, h1), "b2": (h2,),
+                "W3": (n_actions, h2), "b3": (n_actions,), "obs_offset": (n_obs,),
+                "obs_scale": (n_obs,)}
     for name, shape in expected.items():
         if arrays[name].shape != shape:
             raise ModelValidityError(
                 f"DQN policy file {path}: array {name} has shape {arrays[name].shape}, "
-                f"expected {shape} (an MLP {N_OBS}-H1-H2-A with A = len(levels))")
+                f"expected {shape} (an MLP {n_obs}-H1-H2-A with A = len(levels))")
 
 
 def _check_values(path: str, arrays: Mapping[str, np.ndarray]) -> None:
@@ -97,6 +149,17 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
     return arrays
 
 
+def _text(path: Path, arrays: Mapping[str, np.ndarray], name: str, default: str,
+          known: Any) -> str:
+    if name not in arrays:
+        return default
+    value = str(arrays[name])
+    if value not in known:
+        raise ModelValidityError(f"DQN policy file {path}: {name} = {value!r} is not one of "
+                                 f"{sorted(known)}")
+    return value
+
+
 @dataclass
 class DqnPolicy:
     """The MLP and its decision schedule: `act()` is stateless, `step()` holds a decision."""
@@ -109,12 +172,17 @@ class DqnPolicy:
     length_ref: float
     metadata: dict[str, Any] = field(default_factory=dict)
     source: str = "<memory>"
+    features: str = "state"
+    level_mode: str = "absolute"
     _action: int = field(default=-1, init=False, repr=False)
     _since: float = field(default=0.0, init=False, repr=False)
     _q_max: float = field(default=0.0, init=False, repr=False)
+    _flow: float = field(default=0.0, init=False, repr=False)
+    _previous: np.ndarray = field(default_factory=lambda: np.full(3, np.nan), init=False,
+                                  repr=False)
 
     _name = "DqnPolicy"
-    _STATE_KEYS = ("action", "since", "q_max")
+    _STATE_KEYS = ("action", "since", "q_max", "flow", "previous")
 
     @classmethod
     def load(cls, path: str | Path) -> DqnPolicy:
@@ -122,7 +190,9 @@ class DqnPolicy:
         if it is unreadable or its arrays are missing, misshapen or not finite."""
         path = Path(path)
         arrays = _read_npz(path)
-        _check_shapes(str(path), arrays)
+        features = _text(path, arrays, "features", "state", FEATURES)
+        level_mode = _text(path, arrays, "level_mode", "absolute", LEVEL_MODES)
+        _check_shapes(str(path), arrays, len(FEATURES[features]))
         as_float = {name: arrays[name].astype(np.float64) for name in REQUIRED}
         _check_values(str(path), as_float)
         metadata: dict[str, Any] = {}
@@ -136,37 +206,52 @@ class DqnPolicy:
                    levels=as_float["levels"],
                    decision_interval=float(as_float["decision_interval"]),
                    length_ref=float(as_float["length_ref"]), metadata=metadata,
-                   source=str(path))
+                   source=str(path), features=features, level_mode=level_mode)
 
     @property
     def n_actions(self) -> int:
         return int(self.levels.shape[0])
 
-    def normalise(self, depth: float, speed: float, length: float) -> np.ndarray:
-        """The network's observation for raw (depth m, speed m/s, cavity length m)."""
-        raw = np.array([depth, speed, length], dtype=np.float64)
-        return (raw - self.obs_offset) / self.obs_scale
+    @property
+    def n_obs(self) -> int:
+        return len(FEATURES[self.features])
+
+    def normalise(self, depth: float, speed: float, length: float,
+                  previous: tuple[float, float, float] | None = None,
+                  elapsed: float = 0.0) -> np.ndarray:
+        """The network's observation for raw (depth m, speed m/s, cavity length m) and the
+        raw state at the previous decision `elapsed` s ago (rates features only)."""
+        raw = raw_features(self.features, depth, speed, length, previous, elapsed)
+        return np.clip((raw - self.obs_offset) / self.obs_scale, -OBS_CLIP, OBS_CLIP)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q-values of normalised observations, shape (..., 3) -> (..., A)."""
+        """Q-values of normalised observations, shape (..., N) -> (..., A)."""
         w1, b1, w2, b2, w3, b3 = self.layers
         x = np.asarray(obs, dtype=np.float64)
-        if x.shape[-1:] != (N_OBS,):
+        if x.shape[-1:] != (self.n_obs,):
             raise ModelInputError(f"{self._name}: observation shape {x.shape}, expected "
-                                  f"(..., {N_OBS})")
+                                  f"(..., {self.n_obs})")
         h = np.maximum(x @ w1.T + b1, 0.0)
         h = np.maximum(h @ w2.T + b2, 0.0)
         return h @ w3.T + b3
 
+    def flow_of(self, index: int, depth: float, speed: float,
+                cavity_length_ref: float | None = None) -> float:
+        """Mass flow, kg/s, of action `index` in the state (depth, speed)."""
+        ref = cavity_length_ref if cavity_length_ref and cavity_length_ref > 0.0 \
+            else self.length_ref
+        return action_flow(self.level_mode, float(self.levels[index]), depth, speed, ref)
+
     def act(self, depth: float, speed: float, length: float) -> tuple[int, float]:
-        """Greedy (level index, mass flow kg/s) for the raw state."""
+        """Greedy (action index, mass flow kg/s) for the raw state, without a previous
+        decision (rates 0) and for the trained reference length."""
         values = (depth, speed, length)
         if not all(math.isfinite(v) for v in values):
             raise ModelInputError(f"{self._name}: state (depth, speed, length) = {values!r} "
                                   "is not finite")
         q = self.q_values(self.normalise(depth, speed, length))
         index = int(np.argmax(q))
-        return index, float(self.levels[index])
+        return index, self.flow_of(index, depth, speed)
 
     def scaled_length(self, cavity_length: float, cavity_length_ref: float | None) -> float:
         """The length the network sees when holding `cavity_length_ref` (see module doc)."""
@@ -183,20 +268,27 @@ class DqnPolicy:
         self._action = -1
         self._since = 0.0
         self._q_max = 0.0
+        self._flow = 0.0
+        self._previous = np.full(3, np.nan)
 
     def decide(self, *, depth: float, speed: float, cavity_length: float,
                cavity_length_ref: float | None = None) -> float:
-        """Take a decision now and restart the hold; returns the mass flow, kg/s."""
+        """Take a decision now and restart the hold; returns the mass flow, kg/s. The rates
+        features are taken against the previous decision's state, `time_since_decision`
+        ago (none before the first decision)."""
         values = (depth, speed, cavity_length)
         if not all(math.isfinite(v) for v in values):
             raise ModelInputError(f"{self._name}: state (depth, speed, length) = {values!r} "
                                   "is not finite")
         length = self.scaled_length(cavity_length, cavity_length_ref)
-        q = self.q_values(self.normalise(depth, speed, length))
+        previous = None if self._action < 0 else tuple(self._previous)
+        q = self.q_values(self.normalise(depth, speed, length, previous, self._since))
         self._action = int(np.argmax(q))
         self._q_max = float(q[self._action])
+        self._flow = self.flow_of(self._action, depth, speed, cavity_length_ref)
+        self._previous = np.array([depth, speed, length])
         self._since = 0.0
-        return self.mass_flow
+        return self._flow
 
     def step(self, dt: float, *, depth: float, speed: float, cavity_length: float,
              cavity_length_ref: float | None = None,
@@ -221,7 +313,8 @@ class DqnPolicy:
 
     @property
     def mass_flow(self) -> float:
-        return float(self.levels[self._action]) if self._action >= 0 else 0.0
+        """The mass flow held, kg/s (0 before the first decision)."""
+        return self._flow if self._action >= 0 else 0.0
 
     @property
     def time_since_decision(self) -> float:
@@ -235,7 +328,9 @@ class DqnPolicy:
     def get_state(self) -> dict[str, np.ndarray]:
         return {"action": np.array(self._action, dtype=np.int64),
                 "since": np.array(self._since, dtype=np.float64),
-                "q_max": np.array(self._q_max, dtype=np.float64)}
+                "q_max": np.array(self._q_max, dtype=np.float64),
+                "flow": np.array(self._flow, dtype=np.float64),
+                "previous": np.array(self._previous, dtype=np.float64)}
 
     def set_state(self, state: Mapping[str, np.ndarray]) -> None:
         if set(state) != set(self._STATE_KEYS):
@@ -245,6 +340,12 @@ class DqnPolicy:
         if not -1 <= action < self.n_actions:
             raise ModelInputError(f"{self._name}: state action = {action} is not in "
                                   f"[-1, {self.n_actions - 1}]")
+        previous = np.asarray(state["previous"], dtype=np.float64)
+        if previous.shape != (3,):
+            raise ModelInputError(f"{self._name}: state previous has shape {previous.shape}, "
+                                  "expected (3,)")
         self._action = action
         self._since = float(np.asarray(state["since"]))
         self._q_max = float(np.asarray(state["q_max"]))
+        self._flow = float(np.asarray(state["flow"]))
+        self._previous = previous.copy()

@@ -1,20 +1,28 @@
 """VentilationDQN FMU: the trained DQN cavity-length controller (docs/dqn.md).
 
 The Q-network is read from the FMU's resources (`dqn_policy.npz`, written by
-cosim/rl/train_dqn.py) when initialisation ends; a missing or corrupt file is reported by
-the base as an initialisation failure naming the file. The first decision is taken at the
-first doStep and then every `decision_interval`, on the inputs held at the start of the
-step; the chosen mass flow is held in between, as in the training environment.
+cosim/rl/train_dqn.py) whenever the outputs are computed in initialisation mode and when
+initialisation ends; a missing or corrupt file is reported by the base as an
+initialisation failure naming the file. Decisions are taken every `decision_interval`, on
+the inputs held at the start of the step; the chosen mass flow is held in between, as in
+the training environment.
 
-Before the first decision the outputs are those of "no decision yet": mass flow 0 kg/s,
-action -1, q_max 0. They do not depend on the inputs, as the outputs of every other
-controller FMU do not (the PI starts at its `flow_initial`): a sampled controller has no
-direct feedthrough, at t0 neither. A decision taken in initialisation mode on the inputs
-would close an algebraic loop at t0 with the Cavity (whose initial cavity is steady for the
-initial flow) through the policy's argmax, which has no fixed point reachable from the
-natural cavity (1.61 m -> 0.089 kg/s -> 4.6 m -> 0 kg/s -> 1.61 m at 70 m/s): the initial
-state would then depend on how many initial-value iterations a master happens to make
-(docs/compliance.md, "The closed loop in libcosim").
+The first decision (`initial_decision` true, the default) is taken in initialisation mode
+from the inputs depth, speed and cavity.length_ref, for the cavity at its reference: the
+initial output is already the policy's choice, and the next decision comes one interval
+after the start. The initial cavity.length is not used for it. The Cavity builds its
+initial cavity steady for the flow it is given at t0, so a first decision on the length
+would close an algebraic loop at t0 through the policy's argmax that has no solution to
+converge to (a short natural cavity asks for much air, whose steady cavity is long, which
+asks for none: docs/compliance.md, "The closed loop in libcosim"); the state at t0 would
+then depend on how many initial-value iterations a master makes. Deciding for the
+reference instead has no loop, and with the feed-forward policy it picks about the steady
+flow of the reference, on which the Cavity builds a cavity close to the reference.
+
+With `initial_decision` false the outputs before the first doStep are those of "no
+decision yet" (mass flow 0 kg/s, action -1, q_max 0): the Cavity then starts from the
+natural cavity, and the first decision is taken at the first doStep on it (the
+`cavity-hold-dqn` scenario).
 """
 
 from __future__ import annotations
@@ -35,14 +43,17 @@ POLICY_FILE = "dqn_policy.npz"
 
 class VentilationDQN(SupercavSlave):
     MODEL_NAME = "VentilationDQN"
-    DESCRIPTION = ("DQN cavity-length controller: one of 6 ventilation levels every decision "
-                   "interval from (depth, speed, cavity length)")
+    DESCRIPTION = ("DQN cavity-length controller: one ventilation action every decision "
+                   "interval from depth, speed, cavity length and their rates")
     VARIABLES = (
         *VENTILATION_INPUTS,
         *VENTILATION_OUTPUTS,
         Var("decision_interval", "parameter", "s",
             "time between decisions; 0 = the interval the policy was trained with", 0.0,
             min=0.0, max=10.0),
+        Var("initial_decision", "parameter", "1",
+            "take the first decision in initialisation mode, for the cavity at its "
+            "reference (false: no air until the first doStep, a natural-cavity start)", True),
         Var("dqn.action", "output", "1",
             "index of the ventilation level held (0-based; -1 before the first decision)", 0),
         Var("dqn.q_max", "output", "1", "Q-value of the chosen level at the last decision"),
@@ -77,7 +88,13 @@ class VentilationDQN(SupercavSlave):
         self.other[self.vr["dqn.action"]] = int(policy.action)
 
     def initialize_outputs(self) -> None:
-        # no decision yet (see the module doc): the first one is taken at the first doStep
+        # see the module doc: the first decision is for the cavity at its reference, so that
+        # the initial output does not depend on the initial cavity length (no loop at t0)
+        if self.value("initial_decision"):
+            inputs = self._inputs()
+            ref = inputs["cavity_length_ref"]
+            inputs["cavity_length"] = ref if ref > 0.0 else self.model.length_ref
+            self.model.decide(**inputs)
         self._publish()
 
     def step(self, time: float, dt: float) -> None:

@@ -39,7 +39,8 @@ def test_tiny_training_writes_everything(tmp_path, capsys):
     assert len(_rows(out / "test_rewards.csv")) == 2
 
     policy = DqnPolicy.load(export)
-    assert policy.layers[0].shape == (256, 3) and policy.n_actions == 6
+    assert policy.layers[0].shape == (256, 6) and policy.n_actions == 9
+    assert policy.features == "state_rates" and policy.level_mode == "feedforward"
     assert policy.decision_interval == 0.05 and policy.length_ref == 1.8
     meta = policy.metadata
     assert meta["seed"] == 3 and meta["episodes"] == 3 and len(meta["train_rewards"]) == 3

@@ -104,6 +104,55 @@ def test_other_reference_rescales_the_length(exported):
     assert policy.extrapolating(2.0) and not policy.extrapolating(1.8)
 
 
+def test_rates_features_and_feedforward_levels(tmp_path):
+    """A 6-feature, feed-forward policy: rates against the previous decision, flows as
+    factors on the PI's steady-flow feed-forward, state through get/set_state."""
+    from fmus.controllers.ventilation import steady_ventilation_flow
+
+    torch.manual_seed(1)
+    factors = np.array([0.0, 0.5, 1.0, 2.0, 8.0])
+    net = QNetwork(6, len(factors), hidden=16)
+    offset = np.array([12.5, 70.0, 1.8, 0.0, 0.0, 0.0])
+    scale = np.array([12.5, 15.0, 0.36, 1.0, 5.0, 10.0])
+    path = export_policy(net, tmp_path / "ff.npz", obs_offset=offset, obs_scale=scale,
+                         levels=factors, decision_interval=0.05, length_ref=1.8,
+                         features="state_rates", level_mode="feedforward")
+    policy = DqnPolicy.load(path)
+    assert policy.n_obs == 6 and policy.level_mode == "feedforward"
+    flow = policy.decide(depth=5.0, speed=70.0, cavity_length=1.5, cavity_length_ref=1.8)
+    first = policy.normalise(5.0, 70.0, 1.5)
+    np.testing.assert_array_equal(first[3:], 0.0)
+    with torch.no_grad():
+        best = int(net(torch.tensor(first, dtype=torch.float32)[None]).argmax())
+    assert policy.action == best
+    assert flow == pytest.approx(factors[best] * steady_ventilation_flow(5.0, 70.0, 1.8))
+    for _ in range(5):
+        policy.step(0.01, depth=5.2, speed=71.0, cavity_length=1.6, cavity_length_ref=1.8)
+    # the second decision (at the first step, since none was due yet: the first step holds)
+    state = policy.get_state()
+    policy.step(0.01, depth=5.4, speed=72.0, cavity_length=1.7, cavity_length_ref=1.8)
+    obs = policy.normalise(5.4, 72.0, 1.7, (5.0, 70.0, 1.5), 0.05)
+    np.testing.assert_allclose(obs[3:], [(0.2 / 0.05) / 1.0, (0.4 / 0.05) / 5.0,
+                                         (2.0 / 0.05) / 10.0])
+    with torch.no_grad():
+        best = int(net(torch.tensor(obs, dtype=torch.float32)[None]).argmax())
+    assert policy.action == best
+    after = policy.get_state()
+    policy.reset()
+    policy.set_state(state)
+    policy.step(0.01, depth=5.4, speed=72.0, cavity_length=1.7, cavity_length_ref=1.8)
+    for key, value in policy.get_state().items():
+        np.testing.assert_array_equal(value, after[key])
+    # an extreme rate is clipped in the observation
+    assert policy.normalise(5.0, 70.0, 1.8, (5.0, 20.0, 1.8), 0.05)[5] == 10.0
+
+
+def test_unknown_feature_set_is_reported(exported, tmp_path):
+    path = _rewrite(exported[1], tmp_path / "f.npz", features=np.array("velocity"))
+    with pytest.raises(ModelValidityError, match="features = 'velocity' is not one of"):
+        DqnPolicy.load(path)
+
+
 def test_missing_file_names_it(tmp_path):
     with pytest.raises(ModelInputError, match="nowhere.npz does not exist"):
         DqnPolicy.load(tmp_path / "nowhere.npz")

@@ -38,58 +38,100 @@ def _run(slave, steps, dt, t0=0.0):
     return out
 
 
-def test_fmu_acts_as_the_policy(fmu):
+def _mirror(policy, steps, dt, initial_decision=True):
+    """What the FMU should output: the policy decided for the reference at t0, then
+    stepped on each step's inputs."""
+    policy.reset()
+    if initial_decision:
+        first = steps[0]
+        policy.decide(depth=first["depth"], speed=first["speed"],
+                      cavity_length=first["cavity.length_ref"],
+                      cavity_length_ref=first["cavity.length_ref"])
+    out = []
+    for inputs in steps:
+        flow = policy.step(dt, depth=inputs["depth"], speed=inputs["speed"],
+                           cavity_length=inputs["cavity.length"],
+                           cavity_length_ref=inputs["cavity.length_ref"])
+        out.append((policy.action, flow))
+    return out
+
+
+@pytest.mark.parametrize("initial_decision", [True, False])
+def test_fmu_acts_as_the_policy(fmu, initial_decision):
     policy = DqnPolicy.load(PACKAGE_DIR / POLICY)
     slave = open_slave(fmu)
     try:
-        initialize(slave, values=STEPS[0])
+        initialize(slave, values={**STEPS[0], "initial_decision": initial_decision})
         assert slave.get("dqn.decision_interval") == policy.decision_interval
-        # no decision before the first doStep (no feedthrough at t0): see the next test
-        assert slave.get("ventilation.mass_flow") == 0.0
-        assert slave.get("dqn.action") == -1
+        expected = _mirror(policy, STEPS[:1], 0.01, initial_decision)
+        if initial_decision:
+            # decided in initialisation mode, for the cavity at its reference
+            index, flow = policy.act(STEPS[0]["depth"], STEPS[0]["speed"], 1.8)
+            assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == (index,
+                                                                                     flow)
+            assert flow > 0.0
+        else:
+            assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == (-1, 0.0)
         got = _run(slave, STEPS, 0.01)
-        expected = []
-        for inputs in STEPS:
-            flow = policy.step(0.01, depth=inputs["depth"], speed=inputs["speed"],
-                               cavity_length=inputs["cavity.length"], cavity_length_ref=1.8)
-            expected.append((policy.action, flow))
-        assert got == expected
-        # decisions at 0, 0.05, 0.10, ... s: each action agrees with act() on its inputs
-        for k in range(0, len(STEPS), 5):
-            index, flow = policy.act(STEPS[k]["depth"], STEPS[k]["speed"],
-                                     STEPS[k]["cavity.length"])
-            assert got[k] == (index, flow)
+        assert got == _mirror(policy, STEPS, 0.01, initial_decision)
+        assert got[0] == expected[0]
         assert slave.get("dqn.q_max") == pytest.approx(policy.q_max)
     finally:
         slave.free()
 
 
-def test_initial_outputs_do_not_depend_on_the_inputs(fmu):
-    """Regression: the initial decision used to be taken on the inputs in initialization
-    mode, which closed an algebraic loop with the Cavity at t0 (1.61 m -> 0.089 kg/s ->
-    4.6 m -> 0 kg/s -> 1.61 m) that no master's initial-value iteration solves, so that
-    our master (8 sweeps) and libcosim (5 rounds) started the closed loop from different
-    cavities. Now the outputs before the first doStep are those of "no decision yet",
-    whatever the inputs, and the first decision is taken at the first doStep on the
-    inputs at t0."""
+def test_initial_decision_does_not_depend_on_the_initial_length(fmu):
+    """The initial decision is taken in initialisation mode from depth, speed and the
+    reference, for the cavity at the reference: not on the initial cavity.length, which
+    would close an algebraic loop with the Cavity at t0 (it builds its initial cavity for
+    the initial flow; a short natural cavity asks for much air, whose steady cavity is
+    long, which asks for none) that no master's initial-value iteration solves, so that
+    our master (8 sweeps) and libcosim (5 rounds) would start from different cavities."""
     policy = DqnPolicy.load(PACKAGE_DIR / POLICY)
+    index, flow = policy.act(0.0, 70.0, 1.8)
     for length in (1.607, 1.917, 4.6):
         slave = open_slave(fmu)
         try:
             slave.fmu.setupExperiment(startTime=0.0)
             slave.fmu.enterInitializationMode()
             slave.set({"depth": 0.0, "speed": 70.0, "cavity.length": length})
-            in_init = (slave.get("ventilation.mass_flow"), slave.get("dqn.action"))
+            in_init = (slave.get("dqn.action"), slave.get("ventilation.mass_flow"))
             slave.fmu.exitInitializationMode()
-            assert in_init == (0.0, -1)
-            assert (slave.get("ventilation.mass_flow"), slave.get("dqn.action")) == (0.0, -1)
-            assert slave.get("dqn.q_max") == 0.0
-            slave.fmu.doStep(0.0, 1e-3)
-            index, flow = policy.act(0.0, 70.0, length)
-            assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == (index,
-                                                                                     flow)
+            assert in_init == (index, flow)
+            assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == in_init
+            slave.fmu.doStep(0.0, 1e-3)  # held: the next decision is one interval later
+            assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == in_init
         finally:
             slave.free()
+    # the decision follows depth and speed, set in initialisation mode
+    slave = open_slave(fmu)
+    try:
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+        slave.set({"depth": 10.0, "speed": 70.0, "cavity.length": 1.8})
+        assert slave.get("ventilation.mass_flow") == policy.act(10.0, 70.0, 1.8)[1]
+        slave.fmu.exitInitializationMode()
+    finally:
+        slave.free()
+
+
+def test_no_initial_decision_starts_without_air(fmu):
+    policy = DqnPolicy.load(PACKAGE_DIR / POLICY)
+    slave = open_slave(fmu)
+    try:
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+        slave.set({"depth": 5.0, "speed": 70.0, "cavity.length": 1.08,
+                   "initial_decision": False})
+        assert (slave.get("ventilation.mass_flow"), slave.get("dqn.action")) == (0.0, -1)
+        slave.fmu.exitInitializationMode()
+        assert slave.get("dqn.q_max") == 0.0
+        slave.fmu.doStep(0.0, 1e-3)
+        index, flow = policy.act(5.0, 70.0, 1.08)
+        assert (slave.get("dqn.action"), slave.get("ventilation.mass_flow")) == (index, flow)
+        assert flow > 0.0
+    finally:
+        slave.free()
 
 
 def test_fmu_state_restores_the_held_decision(fmu):
@@ -111,7 +153,7 @@ def test_fmu_has_the_ventilation_interface(fmu):
     names = {v.name for v in read_model_description(str(fmu)).modelVariables}
     inputs, outputs = role_interface("ventilation")
     assert inputs | outputs <= names
-    assert {"decision_interval", "dqn.action", "dqn.q_max"} <= names
+    assert {"decision_interval", "initial_decision", "dqn.action", "dqn.q_max"} <= names
 
 
 def test_missing_policy_is_reported(tmp_path):
