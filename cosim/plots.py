@@ -22,6 +22,53 @@ from .files import atomic_write
 MAX_SUBPLOTS = 8
 MAX_GENERIC_COLUMNS = 64
 _ANGLE_ROLES = ("pitch", "pitch_ref", "rudder")
+CHATTER_WINDOW_S = 0.05
+"""Moving-average window drawn over contact forces, s: about one tail-slap cycle (19 Hz),
+so that the mean force reads through the chatter; the raw trace stays behind it."""
+
+READABLE = {
+    "vehicle.depth": "depth", "depth.depth_ref": "depth command",
+    "vehicle.attitude.theta": "pitch", "pitch.theta_ref": "pitch command",
+    "vehicle.delta_h": "rudder", "vehicle.planing.force.y": "planing force (body y)",
+    "vehicle.planing.force.z": "planing force (body z)",
+    "vehicle.planing.moment.z": "planing moment (body z)",
+    "vehicle.planing.moment.y": "planing moment (body y)",
+    "cavity.cavity.length": "cavity length", "cavity.ventilation.mass_flow": "injected air",
+    "vehicle.speed": "speed",
+}
+
+
+def readable_name(name: str) -> str:
+    """A label a reader understands: the known signals by their meaning, the rest as
+    'component: variable' with spaces for the dots."""
+    if name in READABLE:
+        return READABLE[name]
+    component, _, rest = name.partition(".")
+    return f"{component}: {rest.replace('.', ' ')}" if rest else name
+
+
+def moving_average(time: np.ndarray, values: np.ndarray, window: float) -> np.ndarray:
+    """Centred moving average over `window` seconds (uniform samples assumed; shorter at
+    the ends)."""
+    values = np.asarray(values, dtype=float)
+    if values.size < 3 or window <= 0.0:
+        return values.copy()
+    dt = float(np.median(np.diff(time))) if time.size > 1 else window
+    n = max(1, int(round(window / dt)))
+    if n < 2:
+        return values.copy()
+    kernel = np.ones(n)
+    total = np.convolve(values, kernel, mode="same")
+    count = np.convolve(np.ones(values.size), kernel, mode="same")
+    return total / count
+
+
+def contact_onsets(time: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """Times at which a contact force rises from zero: the start of each impact."""
+    f = np.abs(np.asarray(force, dtype=float))
+    touching = f > 0.0
+    starts = np.nonzero(touching[1:] & ~touching[:-1])[0] + 1
+    return np.asarray(time)[starts]
 
 
 @dataclass(frozen=True)
@@ -30,6 +77,7 @@ class Line:
     name: str | None = None        # recorded variable, or None for a constant
     constant: float | None = None
     dashed: bool = False
+    smooth: float = 0.0            # > 0: moving average over that window, raw trace behind
 
 
 @dataclass(frozen=True)
@@ -38,6 +86,8 @@ class Panel:
     ylabel: str
     lines: tuple[Line, ...]
     scale: float = 1.0             # rad -> deg for the angle panels
+    invert_y: bool = False         # depth is positive down: drawn downward
+    mark_contacts: bool = False    # ticks where a contact force starts
 
 
 @dataclass(frozen=True)
@@ -47,24 +97,26 @@ class FigurePlan:
     panels: tuple[Panel, ...]
 
 
-# figure file -> (title, panels: (title, y label, unit, [(role, label, dashed)]))
+# figure file -> (title, panels: (title, y label, unit, [(role, label, dashed)])); a title
+# "A|B" reads A alone and "A B" when the panel has its reference line
 GROUPS: tuple[tuple[str, str, tuple[tuple[str, str, str, tuple[tuple[str, str, bool], ...]],
                                     ...]], ...] = (
     ("depth.png", "Depth", (
-        ("Depth vs command", "depth", "m", (("depth", "depth", False),
-                                            ("depth_ref", "command", True))),)),
+        ("Depth| vs command", "depth (positive down)", "m", (("depth", "depth", False),
+                                                             ("depth_ref", "command", True))),)),
     ("attitude.png", "Attitude", (
-        ("Pitch angle and command", "pitch angle", "rad", (("pitch", "theta", False),
-                                                           ("pitch_ref", "command", True))),
+        ("Pitch angle| and command", "pitch angle", "rad", (("pitch", "theta", False),
+                                                            ("pitch_ref", "command", True))),
         ("Horizontal rudder", "rudder angle", "rad", (("rudder", "delta_h", False),)))),
     ("cavity.png", "Cavity", (
-        ("Cavity length vs reference", "cavity length", "m",
+        ("Cavity length| vs reference", "cavity length", "m",
          (("cavity_length", "length", False), ("cavity_length_ref", "reference", True))),
         ("Ventilation", "mass flow", "kg/s", (("mass_flow", "injected air", False),)))),
     ("planing.png", "Planing", (
-        ("Planing normal force", "force", "N", (("planing_force", "", False),)),
+        ("Planing force", "force", "N", (("planing_force", "", False),)),
         ("Planing moment", "moment", "N.m", (("planing_moment", "", False),)))),
 )
+_CHATTERING_ROLES = ("planing_force", "planing_moment")
 
 # role -> name suffixes to look for in a CSV without roles, best first
 GUESSES: dict[str, tuple[str, ...]] = {
@@ -119,15 +171,19 @@ def plan_figures(names: Sequence[str], roles: dict[str, Any],
         panels: list[Panel] = []
         for panel_title, quantity, unit, line_specs in panel_specs:
             lines: list[Line] = []
+            chatter = False
             for i, (role, label, dashed) in enumerate(line_specs):
                 value = roles.get(role)
                 if isinstance(value, (int, float)) and not isinstance(value, bool):
                     if i > 0:  # a number only makes sense as a reference line
                         lines.append(Line(label=label, constant=float(value), dashed=True))
                     continue
+                chatter = chatter or role in _CHATTERING_ROLES
                 for n in ([value] if isinstance(value, str) else value or []):
                     if n in present:
-                        lines.append(Line(label=label or n, name=n, dashed=dashed))
+                        lines.append(Line(label=label or readable_name(n), name=n,
+                                          dashed=dashed,
+                                          smooth=CHATTER_WINDOW_S if chatter else 0.0))
                 if i == 0 and not lines:
                     break  # no primary signal: no panel
             if not lines or lines[0].name is None:
@@ -136,8 +192,11 @@ def plan_figures(names: Sequence[str], roles: dict[str, Any],
             if unit == "rad" and all(units.get(x.name, "rad") in ("rad", "")
                                      for x in lines if x.name):
                 scale, shown_unit = 180.0 / math.pi, "deg"
-            panels.append(Panel(title=panel_title, ylabel=f"{quantity} [{shown_unit}]",
-                                lines=tuple(lines), scale=scale))
+            alone, _, with_reference = panel_title.partition("|")
+            shown = alone + with_reference if len(lines) > 1 and with_reference else alone
+            panels.append(Panel(title=shown, ylabel=f"{quantity} [{shown_unit}]",
+                                lines=tuple(lines), scale=scale,
+                                invert_y=filename == "depth.png", mark_contacts=chatter))
         if panels:
             figures.append(FigurePlan(filename=filename, title=title, panels=tuple(panels)))
     if figures:
@@ -172,24 +231,55 @@ def render(plan: FigurePlan | Sequence[Panel], time: np.ndarray,
     FigureCanvasAgg(fig)
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for ax, panel in zip(axes, panels, strict=True):
-        for line in panel.lines:
-            style = "--" if line.dashed else "-"
-            if line.name is not None:
-                ax.plot(time, np.asarray(get(line.name), float) * panel.scale, style,
-                        label=line.label, linewidth=1.2)
-            elif line.constant is not None:
-                ax.axhline(line.constant * panel.scale, linestyle=style, color="0.4",
-                           label=line.label, linewidth=1.0)
-        ax.set_title(panel.title, fontsize=10)
-        ax.set_ylabel(panel.ylabel)
-        ax.grid(True, alpha=0.3)
-        if len(panel.lines) > 1:
-            ax.legend(fontsize=8, loc="best")
+        draw_panel(ax, panel, time, get)
+        if panel.invert_y:
+            ax.invert_yaxis()
     axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=11)
     return atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110),
                         binary=True)
+
+
+def draw_panel(ax: Any, panel: Panel, time: np.ndarray,
+               get: Callable[[str], np.ndarray], color: str | None = None,
+               prefix: str = "") -> None:
+    """One panel's lines on `ax`: chattering ones as a moving average over a faint raw
+    trace, with their contact onsets ticked; lines that stay exactly zero while another
+    line of the panel does not are left out and named in the title. `color` and `prefix`
+    serve overlays of several runs (one colour and label prefix per run)."""
+    traces = [(line, np.asarray(get(line.name), float) * panel.scale)
+              for line in panel.lines if line.name is not None]
+    nonzero = [line for line, y in traces if np.any(y != 0.0)]
+    zero = [line.label for line, y in traces if not np.any(y != 0.0)] if nonzero else []
+    for k, (line, y) in enumerate(traces):
+        if line.label in zero:
+            continue
+        style = "--" if line.dashed else "-"
+        label = f"{prefix}{line.label}"
+        c = color if color is not None else f"C{k}"
+        if line.smooth > 0.0:
+            ax.plot(time, y, style, color=c, linewidth=0.5, alpha=0.25)
+            ax.plot(time, moving_average(time, y, line.smooth), style, color=c,
+                    linewidth=1.6, label=f"{label} ({line.smooth * 1e3:.0f} ms mean)")
+            if panel.mark_contacts:
+                onsets = contact_onsets(time, y)
+                if onsets.size:
+                    ax.plot(onsets, np.zeros_like(onsets), "|", color=c, markersize=6,
+                            alpha=0.6, label=f"{prefix}contact starts ({onsets.size})")
+        else:
+            ax.plot(time, y, style, color=c, label=label, linewidth=1.2)
+    for line in panel.lines:
+        if line.name is None and line.constant is not None:
+            ax.axhline(line.constant * panel.scale, linestyle="--" if line.dashed else "-",
+                       color="0.4", label=line.label, linewidth=1.0)
+    zero_note = f" ({' and '.join(zero)} zero throughout)" if zero else ""
+    ax.set_title(panel.title + zero_note, fontsize=10)
+    ax.set_ylabel(panel.ylabel)
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0] and (len(ax.get_legend_handles_labels()[0]) > 1
+                                              or prefix):
+        ax.legend(fontsize=8, loc="best")
 
 
 def plot_result(result: Any, path_or_dir: str | Path, title: str | None = None) -> list[Path]:

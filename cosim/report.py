@@ -117,6 +117,8 @@ def run_specs() -> list[RunSpec]:
                 overrides={"depth.trim_feedforward": False, "depth.rate_feedforward": False,
                            "vehicle.thrust_mode": "cancel_drag"}),
         RunSpec("depth-dqn-pid", "depth-dqn-pid", "PID pitch (Eq. 60)"),
+        RunSpec("cavity-hold-dqn", "cavity-hold-dqn",
+                "beyond the paper: natural-cavity start at 5 m"),
     ]
     for area in ("cavity", "cavitator"):
         tag = "" if area == "cavity" else "--leakage-cavitator"

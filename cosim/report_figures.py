@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .files import atomic_write
+from .plots import CHATTER_WINDOW_S, moving_average
 from .results import Result
 
 DEG = 180.0 / math.pi
@@ -33,6 +34,7 @@ class Trace:
     scale: float = 1.0
     dashed: bool = False
     first_only: bool = False     # the same in every run (a command): draw it once
+    smooth: float = 0.0          # > 0: moving average over that window over the raw trace
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,11 @@ class PanelSpec:
     hlines: tuple[tuple[float, str], ...] = ()
     vlines: tuple[tuple[float, str], ...] = ()
     band: tuple[float, float] | None = None
+    invert_y: bool = False       # depth, positive down, drawn downward
+
+
+PLANING_FORCE = (Trace("vehicle.planing.force.y", smooth=CHATTER_WINDOW_S),)
+PLANING_MOMENT = (Trace("vehicle.planing.moment.z", smooth=CHATTER_WINDOW_S),)
 
 
 def _figure(n_panels: int, columns: int) -> tuple[object, list[object]]:
@@ -88,12 +95,21 @@ def _draw_panel(ax: object, panel: PanelSpec, series: Mapping[str, Result], lett
                 style["color"] = "k"
             elif len(series) > 1:
                 style["color"] = f"C{i}"
-            ax.plot(result.time, np.asarray(result.values[trace.name], float) * trace.scale,
-                    "--" if trace.dashed else "-", linewidth=1.1, label=text, **style)
+            y = np.asarray(result.values[trace.name], float) * trace.scale
+            line = "--" if trace.dashed else "-"
+            if trace.smooth > 0.0:
+                style.setdefault("color", f"C{i}")
+                ax.plot(result.time, y, line, linewidth=0.4, alpha=0.2, **style)
+                y = moving_average(result.time, y, trace.smooth)
+                text = f"{text} ({trace.smooth * 1e3:.0f} ms mean)"
+            ax.plot(result.time, y, line, linewidth=1.1 if not trace.smooth else 1.6,
+                    label=text, **style)
     ax.set_title(f"({letter}) {panel.title}", fontsize=10)
     ax.set_ylabel(panel.ylabel)
     ax.set_xlabel("time [s]")
     ax.grid(True, alpha=0.3)
+    if panel.invert_y:
+        ax.invert_yaxis()
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="best")
 
@@ -117,8 +133,8 @@ def fig11_uncontrolled(path: Path, series: Mapping[str, Result], body_length: fl
         PanelSpec("cavity length", "L [m]", (Trace("cavity.cavity.length"),),
                   hlines=((body_length, "body length"),)),
         PanelSpec("planing (slippage) normal force", "F_y [N]",
-                  (Trace("vehicle.planing.force.y"),)),
-        PanelSpec("planing moment", "M_z [N.m]", (Trace("vehicle.planing.moment.z"),)),
+                  PLANING_FORCE),
+        PanelSpec("planing moment", "M_z [N.m]", PLANING_MOMENT),
     )
     return overlay(path, "Fig. 11: uncontrolled motion (rudders at 0, fixed ventilation)",
                    panels, series)
@@ -165,9 +181,10 @@ def fig16_fixed_ventilation(path: Path, result: Result, body_length: float,
                   hlines=((body_length, "body length"),
                           (shrink_level, f"{shrink_level / body_length:g} x body")),
                   vlines=((2.5, "2.5 s"),)),
-        PanelSpec("depth", "depth [m]", (Trace("vehicle.depth", "depth"),
-                                         Trace("depth.depth_ref", "command", dashed=True))),
-        PanelSpec("planing normal force", "F_y [N]", (Trace("vehicle.planing.force.y"),)),
+        PanelSpec("depth", "depth, positive down [m]",
+                  (Trace("vehicle.depth", "depth"),
+                   Trace("depth.depth_ref", "command", dashed=True)), invert_y=True),
+        PanelSpec("planing normal force", "F_y [N]", PLANING_FORCE),
         PanelSpec("ventilation mass flow (fixed)", "mdot [g/s]",
                   (Trace("cavity.ventilation.mass_flow", scale=1e3),)),
     )
@@ -182,12 +199,12 @@ def fig17_depth(path: Path, series: Mapping[str, Result], length_ref: float) -> 
                   band=(0.9 * length_ref, 1.1 * length_ref)),
         PanelSpec("ventilation mass flow", "mdot [g/s]",
                   (Trace("cavity.ventilation.mass_flow", scale=1e3),)),
-        PanelSpec("depth", "depth [m]", (Trace("vehicle.depth"),
-                                         Trace("depth.depth_ref", "command", dashed=True,
-                                               first_only=True))),
-        PanelSpec("planing normal force", "F_y [N]", (Trace("vehicle.planing.force.y"),)),
+        PanelSpec("depth", "depth, positive down [m]",
+                  (Trace("vehicle.depth"), Trace("depth.depth_ref", "command", dashed=True,
+                                                 first_only=True)), invert_y=True),
+        PanelSpec("planing normal force", "F_y [N]", PLANING_FORCE),
         PanelSpec("pitch angle", "theta [deg]", (Trace("vehicle.attitude.theta", scale=DEG),)),
-        PanelSpec("planing moment", "M_z [N.m]", (Trace("vehicle.planing.moment.z"),)),
+        PanelSpec("planing moment", "M_z [N.m]", PLANING_MOMENT),
     )
     return overlay(path, "Fig. 17: depth change, DQN ventilation, ADRC vs PID pitch "
                    "(band: +-10 % of 1.8 m)", panels, series)

@@ -110,3 +110,50 @@ def test_role_plots_are_written(tmp_path):
     assert sorted(p.name for p in paths) == ["cavity.png", "depth.png"]
     single = r.plot(tmp_path / "all.png")
     assert single == [tmp_path / "all.png"] and single[0].stat().st_size > 1000
+
+
+def test_moving_average_reads_the_mean_through_chatter():
+    from cosim.plots import CHATTER_WINDOW_S, contact_onsets, moving_average
+
+    k = np.arange(2000)
+    t = k * 1e-3
+    # 20 Hz impacts, 150 N for a fifth of each 50-sample cycle: mean 30 N
+    force = np.where(k % 50 < 10, 150.0, 0.0)
+    smooth = moving_average(t, force, CHATTER_WINDOW_S)
+    inner = slice(100, -100)
+    np.testing.assert_allclose(smooth[inner], 30.0, rtol=1e-12)
+    assert contact_onsets(t, force).size == 39  # every cycle but the one starting at t = 0
+
+
+def test_panel_titles_and_depth_direction_follow_what_the_run_has():
+    figures = plan_figures(["vehicle.depth", "vehicle.attitude.theta"],
+                           guess_roles(["vehicle.depth", "vehicle.attitude.theta"]))
+    depth, attitude = figures[0].panels[0], figures[1].panels[0]
+    assert depth.title == "Depth" and depth.invert_y
+    assert attitude.title == "Pitch angle"
+    with_command = plan_figures(["vehicle.depth", "depth.depth_ref"],
+                                guess_roles(["vehicle.depth", "depth.depth_ref"]))
+    assert with_command[0].panels[0].title == "Depth vs command"
+
+
+def test_planing_panel_smooths_names_and_drops_a_flat_component(tmp_path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from cosim.plots import draw_panel
+
+    names = ["vehicle.planing.force.y", "vehicle.planing.force.z"]
+    panel = plan_figures(names, guess_roles(names))[0].panels[0]
+    assert [line.label for line in panel.lines] == ["planing force (body y)",
+                                                    "planing force (body z)"]
+    assert all(line.smooth > 0 for line in panel.lines)
+    t = np.arange(0.0, 1.0, 1e-3)
+    data = {names[0]: np.where((t * 20.0) % 1.0 < 0.2, 150.0, 0.0), names[1]: 0.0 * t}
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    draw_panel(ax, panel, t, data.__getitem__)
+    assert "planing force (body z) zero throughout" in ax.get_title()
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels[0] == "planing force (body y) (50 ms mean)"
+    assert labels[1].startswith("contact starts")
