@@ -61,6 +61,7 @@ class SampleSpool:
         block = self.block[:rows]
         block[:, 0] = self.start + (np.arange(self.rows, self.rows + rows) * self.interval)
         self._file.write(block.tobytes())
+        self._file.flush()  # on disk now, not when a buffer fills
         self.rows += rows
 
     def finish(self, names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:

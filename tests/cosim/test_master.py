@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
+import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -328,3 +332,47 @@ def test_a_real_controller_fmu_in_the_loop(tmp_path, fmu_dir):
     assert r.units["pitch.delta_h"] == "rad" and r.units["command"] == "rad"
     assert r["pitch.delta_h"][0] == 0.0 and r["pitch.delta_h"][-1] > 0.0  # nose-up rudder
     assert [p.name for p in r.plot(tmp_path / "plots")] == ["attitude.png"]
+
+
+# ------------------------------------------------------------ signals and recording
+def test_a_signal_stops_the_run_at_a_step_boundary_with_its_samples(chain, fmu_dir, tmp_path,
+                                                                    monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    system = load_system(chain(stop=1e6, step=0.001), fmu_dir=fmu_dir)
+    threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
+    r = simulate(system, progress=False)
+    assert r.status == "interrupted" and r.stop_signal == signal.SIGTERM
+    assert "interrupted by SIGTERM at t=" in r.message
+    assert len(r.time) > 10 and r.steps == len(r.time) - 1  # a sample at every step
+    assert np.array_equal(r.time, np.arange(len(r.time)) * 0.001)
+    assert not np.isnan(r["integ.x"]).any()
+    assert list((tmp_path / "tmp").iterdir()) == []  # no FMU folder, no spool file
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is given back
+
+
+def test_samples_go_to_disk_in_blocks_and_large_records_stay_mapped(tmp_path, monkeypatch):
+    from cosim import results
+
+    spool = results.SampleSpool(2, 4, 1.0, 0.5, tmp_path)
+    for block in range(3):
+        for row in range(4):
+            spool.values[row] = (block * 4 + row, -(block * 4 + row))
+        spool.flush(4)
+    assert spool.path.stat().st_size == 12 * 3 * 8  # time + 2 columns, 12 rows
+    monkeypatch.setattr(results, "IN_MEMORY_BYTES", 64)
+    time, values = spool.finish(["a", "b"])
+    assert isinstance(values["a"], np.memmap)
+    assert np.array_equal(time, 1.0 + np.arange(12) * 0.5)
+    assert np.array_equal(values["a"], np.arange(12)) and np.array_equal(values["b"],
+                                                                         -np.arange(12))
+    assert list(tmp_path.iterdir()) == []  # unlinked; the mapping keeps the data
+
+
+def test_a_long_run_allocates_nothing_up_front(chain, fmu_dir):
+    # 1e10 macro steps: the recording array used to be allocated for all of them
+    system = load_system(chain(stop=1e7, step=0.001), fmu_dir=fmu_dir)
+    system.roles.clear()
+    threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+    r = simulate(system, progress=False)
+    assert r.status == "interrupted" and r.stop_signal == signal.SIGINT and len(r.time) > 1

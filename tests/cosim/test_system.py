@@ -449,3 +449,17 @@ def test_metric_roles_are_checked(tmp_path, fmu_dir):
     assert any("metrics.planing_force" in e and "no variable 'nope'" in e for e in errors)
     assert any("metrics.transient_s: must be a non-negative number" in e for e in errors)
     assert len(errors) == 3
+
+
+def test_set_on_a_driven_input_is_an_error(tmp_path, fmu_dir):
+    path = write_system(tmp_path, BASE + '[connections]\n"gain.y" = "integ.u"\n')
+    with pytest.raises(SystemFileError, match=r"--set integ.u=3: input integ.u is driven by "
+                                              r"gain.y"):
+        load_system(path, fmu_dir=fmu_dir, overrides=["integ.u=3"])
+    load_system(path, fmu_dir=fmu_dir, overrides=["integ.x0=3"])  # a parameter is fine
+
+
+def test_a_component_swapped_twice_is_an_error(tmp_path, fmu_dir):
+    path = write_system(tmp_path, BASE)
+    with pytest.raises(SystemFileError, match="--swap gain: given 2 times"):
+        load_system(path, fmu_dir=fmu_dir, swaps=["gain=TestGain.fmu", "gain=TestGain.fmu"])

@@ -203,3 +203,30 @@ def test_bytes_that_are_no_fmu_state_are_refused(integrator):
     with pytest.raises(FMICallException):
         integrator.fmu.doStep(0.5, 0.5)
     integrator.fmu.freeFMUstate(garbage)
+
+
+def test_calls_out_of_state_and_unknown_references_are_refused_with_a_message(fmu_dir):
+    s = open_slave(fmu_dir / "TestIntegrator.fmu")
+    try:
+        assert math.isnan(s.fmu.getReal([s.vr["x"]])[0])  # not before initialisation
+        assert "fmi2GetReal is not permitted in state instantiated" in s.last_error()
+        initialize(s, values={"x0": 1.0})
+        value = s.fmu.getReal([2**32 - 1])
+        assert math.isnan(value[0]) and "4294967295 (no variable" in s.last_error()
+        s.fmu.setReal([10**6], [1.0])
+        assert "fmi2SetReal refused value reference(s) 1000000" in s.last_error()
+        s.fmu.terminate()
+        with pytest.raises(FMICallException) as err:
+            s.fmu.doStep(0.0, 0.5)
+        assert err.value.status == 2
+        assert "fmi2DoStep is not permitted in state terminated" in s.last_error()
+        assert s.get("x") == 1.0
+    finally:
+        s.free(terminate=False)
+
+
+def test_deeply_nested_state_bytes_are_refused(integrator):
+    state = integrator.fmu.deSerializeFMUstate(b"[" * 100_000)
+    integrator.fmu.setFMUstate(state)
+    integrator.fmu.freeFMUstate(state)
+    assert "nested too deeply" in integrator.last_error()
