@@ -4,14 +4,22 @@ What SSP 1.0 holds and what it cannot:
 - components (source="resources/X.fmu"), their connectors (kind and type, with units:
   every output, the connected inputs, the parameters the system sets),
   the connections, parameter values (inline ParameterSets or, with `parameters="ssv"`, one
-  .ssv file per component) and the DefaultExperiment (start and stop time) map directly;
+  .ssv file per component) and the DefaultExperiment (start and stop time) map directly.
+  Every component's parameter set has the one name PARAMETER_SET, because a tool that
+  selects parameter sets by name (ecos: `--parameterSet initial`) applies only the sets
+  of that name. The same values, named "component.variable", are also in
+  SYSTEM_PARAMETERS (resources/system.parameters.ssv), for tools that take one parameter
+  set for the whole system instead of reading the bindings (FMPy's `simulate_ssp`:
+  `parameter_set=read_ssv(ssp, resource=SYSTEM_PARAMETERS)`);
 - command signals are computed by the master, not by an FMU, and SSP 1.0 has no way to
   describe them: an input driven by a signal is left unconnected and gets the signal's
   value at the start time as its start value (a parameter binding), with a warning. A
   tool running the SSP therefore sees constant commands;
 - the communication step, the algorithm, the order and the step multiples have no SSP 1.0
   element either: they are kept in an annotation (type "org.supercav.cosim") that other
-  tools ignore. What is recorded and the metrics are not exported.
+  tools ignore (libcosim and ecos step every FMU at once from the previous step's values,
+  i.e. Jacobi, every FMU at the tool's step), with a warning for each that is lost. What
+  is recorded and the metrics are not exported.
 """
 
 from __future__ import annotations
@@ -32,6 +40,10 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
 ANNOTATION_TYPE = "org.supercav.cosim"
+PARAMETER_SET = "initial"
+"""The name of every component's parameter set (what `ecos --parameterSet` selects)."""
+SYSTEM_PARAMETERS = "resources/system.parameters.ssv"
+"""Every parameter value of the system, named "component.variable", in one set."""
 _SUPERCAV_NS = "urn:supercav:cosim"
 for _prefix, _uri in {**NS, "sc": _SUPERCAV_NS}.items():
     ET.register_namespace(_prefix, _uri)
@@ -92,7 +104,14 @@ def export_ssp(system: System, out_path: str | Path, parameters: str = "inline")
     multirate = {n: c.step_multiple for n, c in system.components.items() if c.step_multiple > 1}
     if multirate:
         warnings.append("step multiples (" + ", ".join(f"{n}: {m}" for n, m in multirate.items())
-                        + ") have no SSP 1.0 element: kept only in the supercav annotation")
+                        + ") have no SSP 1.0 element: kept only in the supercav annotation; "
+                        "other tools step these components at every communication step")
+    if system.algorithm != "jacobi":
+        warnings.append(f"the algorithm ({system.algorithm}, order "
+                        f"{' -> '.join(system.order)}) has no SSP 1.0 element: kept only in "
+                        "the supercav annotation; libcosim and ecos step every component "
+                        "from the previous step's values (Jacobi)")
+    everything: list[tuple[str, str, Any, str]] = []
 
     # one copy of each FMU file; two different files with one name get the component's
     sources: dict[Path, str] = {}
@@ -153,14 +172,16 @@ def export_ssp(system: System, out_path: str | Path, parameters: str = "inline")
             el.remove(connectors)
         if values:
             bindings = ET.SubElement(el, _q("ssd", "ParameterBindings"))
+            everything.extend((f"{name}.{var}", kind, value, unit)
+                              for var, kind, value, unit in values)
             if parameters == "inline":
                 binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
                 pv = ET.SubElement(binding, _q("ssd", "ParameterValues"))
-                pv.append(_parameter_set(name, values))
+                pv.append(_parameter_set(PARAMETER_SET, values))
             else:
                 source = f"resources/{name}.ssv"
                 ET.SubElement(bindings, _q("ssd", "ParameterBinding"), {"source": source})
-                ssv_files[source] = _xml_bytes(_parameter_set(name, values))
+                ssv_files[source] = _xml_bytes(_parameter_set(PARAMETER_SET, values))
 
     if system.connections:
         conns = ET.SubElement(sys_el, _q("ssd", "Connections"))
@@ -192,6 +213,7 @@ def export_ssp(system: System, out_path: str | Path, parameters: str = "inline")
         ET.SubElement(master, _q("sc", "StepMultiple"), {"component": n, "multiple": str(m)})
 
     ssd = _xml_bytes(root)
+    ssv_files[SYSTEM_PARAMETERS] = _xml_bytes(_parameter_set(PARAMETER_SET, everything))
 
     def write(handle: Any) -> None:
         with zipfile.ZipFile(handle, "w", compression=zipfile.ZIP_DEFLATED) as archive:

@@ -78,7 +78,9 @@ def test_export_inline_parameters(chain, fmu_dir, tmp_path):
 def test_export_ssv_parameters(chain, fmu_dir, tmp_path):
     system = load_system(chain(), fmu_dir=fmu_dir)
     out = tmp_path / "chain_ssv.ssp"
-    assert export_ssp(system, out, parameters="ssv") == []
+    warnings = export_ssp(system, out, parameters="ssv")
+    # no signal, no step multiple: only the algorithm, which SSP 1.0 cannot hold
+    assert len(warnings) == 1 and "gauss-seidel" in warnings[0] and "Jacobi" in warnings[0]
     ssd = read_ssd(str(out))  # reads and validates the .ssv files too
     gain = next(c for c in ssd.system.elements if c.name == "gain")
     (binding,) = gain.parameterBindings
