@@ -62,12 +62,34 @@ class Flight:
                                                   self.cavity.sigma_c, self.block,
                                                   thrust=self.inputs.thrust)
 
-    def run(self, duration: float, h: float) -> np.ndarray:
-        """Coupled steps of h; returns (time, planing force y, pitch) per step."""
+    def use(self, integration: str) -> None:
+        """Continue with another planing_integration from the same state and inputs."""
+        state = self.vehicle.get_state()
+        self.vehicle = VehicleModel(replace(self.vehicle.params,
+                                            planing_integration=integration))
+        self.vehicle.initialize(self.inputs)
+        self.vehicle.set_state(state)
+        self.vehicle.evaluate(self.inputs)
+
+    def kick(self, pitch_rate: float) -> None:
+        """Add pitch_rate (rad/s) to the angular velocity about body z."""
+        state = self.vehicle.get_state()
+        state["y"][12] += pitch_rate
+        self.vehicle.set_state(state)
+        self.vehicle.evaluate(self.inputs)
+
+    def run(self, duration: float, h: float, pitch: object = None) -> np.ndarray:
+        """Coupled steps of h; returns (time, planing force y, pitch, depth) per step.
+        pitch: a pitch controller (step(dt, theta_ref=, theta=, omega_z=) -> rudder) held
+        at the initial pitch, or None for the rudder held."""
         veh, cav, ci = self.vehicle, self.cavity, self.cavity_inputs
+        theta_ref = veh.attitude[1]
         out = []
         for _ in range(round(duration / h)):
             v = veh.output_vector()
+            if pitch is not None:
+                self.inputs.delta_h = pitch.step(h, theta_ref=theta_ref, theta=v[37],
+                                                 omega_z=v[11])
             ci.cavitator_position[:] = v[12:15]
             ci.cavitator_velocity[:] = v[15:18]
             ci.attitude[:] = v[36:39]
@@ -76,7 +98,7 @@ class Flight:
             self._publish()
             veh.advance(h, self.inputs)
             w = veh.output_vector()
-            out.append((veh.time, w[22], w[37]))
+            out.append((veh.time, w[22], w[37], w[43]))
         return np.array(out)
 
 
@@ -129,16 +151,10 @@ def test_steady_planing_is_stable_and_the_section_law_slaps(trimmed: tuple) -> N
     theta, delta_h, _ = trimmed
     flows = {}
     for integration in ("exact", "sections"):
-        f = Flight(theta, delta_h, VehicleParams(planing_integration="exact"), CavityParams())
+        f = Flight(theta, delta_h, VehicleParams(), CavityParams())
         if integration == "sections":
-            state = f.vehicle.get_state()
-            f.vehicle = VehicleModel(replace(f.vehicle.params, planing_integration=integration))
-            f.vehicle.initialize(f.inputs)
-            f.vehicle.set_state(state)
-        state = f.vehicle.get_state()
-        state["y"][12] += 0.05  # rad/s
-        f.vehicle.set_state(state)
-        f.vehicle.evaluate(f.inputs)
+            f.use(integration)
+        f.kick(0.05)
         rec = f.run(1.0, 1e-3)
         tail = rec[rec[:, 0] > 0.5, 1]
         flows[integration] = np.ptp(tail) / abs(tail.mean())
@@ -153,3 +169,41 @@ def test_the_drift_from_the_lift_lowers_the_trim_pitch(trimmed: tuple) -> None:
     theta, _, _ = trimmed
     theta_side, _, _ = trim(cavity=CavityParams(drift_force="side"), guess=(0.0475, 0.0137))
     assert 1e-3 < theta_side - theta < 3e-3
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The 10 s runs of docs/vehicle.md ("Along the body"): trim, kick, then the planing
+    force's ripple over the last 5 s."""
+    import argparse
+
+    from fmus.controllers.pid import PidParams, PidPitch
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("--integration", default="exact", help="for the run (the trim is exact)")
+    ap.add_argument("--kick", type=float, default=0.05, help="initial pitch rate, rad/s")
+    ap.add_argument("--held", action="store_true", help="rudder held instead of the PID")
+    ap.add_argument("--step", type=float, default=1e-3)
+    ap.add_argument("--duration", type=float, default=10.0)
+    a = ap.parse_args(argv)
+    theta, delta_h, f = trim()
+    print(f"trim: pitch {theta * 1e3:.6f} mrad, rudder {delta_h * 1e3:.6f} mrad, planing "
+          f"{f.vehicle.planing_force[1]:.6f} N on {f.vehicle.wetted_length * 1e3:.2f} mm")
+    if a.integration != "exact":
+        f.use(a.integration)
+    f.kick(a.kick)
+    pitch = None
+    if not a.held:
+        pitch = PidPitch(PidParams(delta_initial=delta_h))
+        pitch._integral = delta_h  # the integral starts at the trim rudder
+    rec = f.run(a.duration, a.step, pitch)
+    tail = rec[rec[:, 0] > a.duration / 2]
+    force = tail[:, 1]
+    print(f"last {a.duration / 2:g} s: planing {force.mean():.6f} N, ripple "
+          f"{np.ptp(force):.3g} N ({np.ptp(force) / abs(force.mean()):.3g} of the mean), "
+          f"pitch {tail[:, 2].mean() * 1e3:.4f} mrad +- {np.ptp(tail[:, 2]) * 5e2:.3g}, "
+          f"depth {rec[-1, 3]:.4f} m at the end")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
