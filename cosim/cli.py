@@ -257,8 +257,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         paths = sorted(folder.glob("*.fmu"))
         if not paths:
             raise FileNotFoundError(f"no FMUs in {folder} (build them with `supercav build`)")
-    problems = validate_paths(paths)
-    return 1 if problems else 0  # the count is in the summary line
+    problems = validate_paths(paths, strict=args.strict, as_json=args.json)
+    return 1 if problems else 0  # errors (and warnings with --strict); the summary counts
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -291,6 +291,28 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     index = run_report(Path(args.out), fmu_dir=_fmu_dir(args), quick=args.quick)
     print(f"wrote {index}")
+    return 0
+
+
+def _cmd_ensemble(args: argparse.Namespace) -> int:
+    from .ensemble import load_spec, run_ensemble
+
+    spec = load_spec(args.spec)
+    out = Path(args.out) if args.out else Path("results") / f"ensemble-{spec.name}"
+    run = run_ensemble(spec, out, n_cases=args.cases, seed=args.seed, workers=args.workers,
+                       scheduler=args.scheduler, fmu_dir=_fmu_dir(args),
+                       shared_fmu_dir=args.shared_fmus, resume=args.resume,
+                       keep_runs=args.keep_runs, progress=False if args.quiet else None,
+                       build=not args.no_build)
+    s = run.summary
+    lo, hi = s["success_rate_ci95"]
+    print(f"{spec.name}: {s['cases']} cases, {s['successes']} succeeded "
+          f"({100 * (s['success_rate'] or 0):.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %) "
+          f"in {run.wall_time_s:.0f} s on {s['workers']} workers")
+    for label, block in s["systems"].items():
+        print(f"  {label}: {block['successes']}/{block['cases']} succeeded, statuses "
+              f"{block['statuses']}")
+    print(f"wrote {', '.join(str(p) for p in run.files.values())}")
     return 0
 
 
@@ -424,6 +446,10 @@ def build_parser() -> argparse.ArgumentParser:
                                         "project's rules")
     p.add_argument("fmus", nargs="*", help="FMU files or names (default: all in the folder)")
     p.add_argument("--fmu-dir", help="FMU folder (default $SUPERCAV_FMU_DIR or build/fmus)")
+    p.add_argument("--strict", action="store_true",
+                   help="count warnings as problems too (default: errors only)")
+    p.add_argument("--json", action="store_true",
+                   help="print the results as JSON (for CI) instead of the table")
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("sweep", help="parameter sweeps of a model (cavity: paper Fig. 10)")
@@ -474,6 +500,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.npz", help="write the matrices and labels here")
     p.set_defaults(func=_cmd_linearize)
 
+    p = sub.add_parser("ensemble", help="run many cases of a system on Dask: Monte Carlo "
+                       "robustness studies and design grids (docs/ensembles.md)")
+    p.add_argument("spec", help="ensemble spec (TOML) or built-in study (robustness, "
+                   "pitch-controllers)")
+    p.add_argument("--cases", type=int, metavar="N", help="number of cases (default: the "
+                   "spec's)")
+    p.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="worker processes of the local cluster, one thread each (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use a running dask scheduler "
+                   "(tcp://host:8786) instead of a local cluster")
+    p.add_argument("--seed", type=int, metavar="S", help="seed (default: the spec's)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default "
+                   "results/ensemble-NAME)")
+    p.add_argument("--resume", action="store_true", help="carry on in an existing output "
+                   "folder: the finished cases of its cases.csv are not run again")
+    p.add_argument("--keep-runs", action="store_true", help="also write each case's "
+                   "results.csv under runs/")
+    p.add_argument("--fmu-dir", help="folder of the FMUs (default $SUPERCAV_FMU_DIR or "
+                   "build/fmus; the catalog FMUs are built there when missing)")
+    p.add_argument("--shared-fmus", action="store_true", help="the workers read the FMUs "
+                   "from --fmu-dir, a path they all see, instead of receiving them as bytes")
+    p.add_argument("--no-build", action="store_true", help="do not build missing FMUs")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_ensemble)
+
     p = sub.add_parser("bench", help="run the benchmarks and print their table")
     p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
     p.add_argument("--quick", action="store_true", help="short runs, for a smoke test")
@@ -510,16 +561,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """Console entry point: `main()`, then leave without the interpreter's finalisation.
-
-    Every FMU is terminated and freed before this point and every file is closed. What is
-    skipped is the interpreter's teardown of the modules that the FMUs' embedded Python
-    loaded, where pythonfmu 0.7.0 and scipy's uarray release objects twice (see
-    docs/compliance.md); in some environments (a virtual environment, for one) that
-    corrupts the heap and turns a successful run into an abort at exit.
-    """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    """Console entry point: `main()`, and a normal exit with its code (the interpreter's
+    finalisation and every exit handler run; the FMUs' binary makes that safe, see
+    docs/compliance.md, "An abort at exit")."""
+    sys.exit(main())
 
