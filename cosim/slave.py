@@ -155,7 +155,10 @@ def open_slave(path: str | Path, instance_name: str | None = None,
         if not library.is_file():
             raise FMULoadError(f"{path.name} has no binary for this platform "
                                f"(binaries/{platform}/{library.name})")
-        check_binary(library)
+        # the library named by the model identifier, and any it brings along (a loader in
+        # front of the real library, say)
+        for binary in sorted(library.parent.glob("*" + sharedLibraryExtension)):
+            check_binary(binary)
     except FMULoadError:
         if owns:
             shutil.rmtree(unzip, ignore_errors=True)
@@ -181,7 +184,7 @@ def open_slave(path: str | Path, instance_name: str | None = None,
         if owns:
             shutil.rmtree(unzip, ignore_errors=True)
         # FMPy says only "Failed to instantiate model": the FMU's log says why
-        said = [text.strip() for _, text in slave.messages if text.strip()]
+        said = [" ".join(text.split()) for _, text in slave.messages if text.strip()]
         if said:
             raise FMULoadError(f"{err}: {said[-1]}") from None
         raise

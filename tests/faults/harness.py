@@ -152,10 +152,15 @@ def _long_chain(folder: Path, fmu_dir: Path) -> None:
     _write_chain(folder, fmu_dir, stop=1e7)
 
 
-def _damaged_binary(folder: Path, fmu_dir: Path) -> None:
-    _write_chain(folder, fmu_dir)
-    _rewrite_fmu(fmu_dir / "TestGain.fmu", folder / "Damaged.fmu",
-                 lambda name, data: data[: len(data) // 3] if name.endswith(".so") else data)
+def _damaged(suffix: str) -> Callable[[Path, Path], None]:
+    """An FMU whose Linux libraries ending in `suffix` are cut to a third."""
+    def prepare(folder: Path, fmu_dir: Path) -> None:
+        _write_chain(folder, fmu_dir)
+        _rewrite_fmu(fmu_dir / "TestGain.fmu", folder / "Damaged.fmu",
+                     lambda name, data: data[: len(data) // 3]
+                     if name.startswith("binaries/linux64/") and name.endswith(suffix)
+                     else data)
+    return prepare
 
 
 def _broken_source(folder: Path, fmu_dir: Path) -> None:
@@ -257,8 +262,11 @@ CLI_CASES = [
             _existing_results),
     CliCase("out_holds_results_with_force", [*RUN, "--force"], 0, "", _replaced,
             _existing_results),
-    CliCase("damaged_binary", [*RUN, "--swap", "gain=Damaged.fmu"], 2, "is truncated",
-            lambda f: _nothing_left(f), _damaged_binary),
+    CliCase("damaged_binaries", [*RUN, "--swap", "gain=Damaged.fmu"], 2, "is truncated",
+            lambda f: _nothing_left(f), _damaged(".so")),
+    CliCase("damaged_library_behind_the_loader", [*RUN, "--swap", "gain=Damaged.fmu"], 2,
+            "TestGain.pythonfmu.so is truncated", lambda f: _nothing_left(f),
+            _damaged(".pythonfmu.so")),
     CliCase("broken_python_source", [*RUN, "--swap", "gain=Broken.fmu"], 2, "SyntaxError",
             lambda f: _nothing_left(f), _broken_source),
     CliCase("validate_absolute_zip_entry", ["validate", "Absolute.fmu"], 1,
