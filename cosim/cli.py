@@ -131,15 +131,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
                    output_interval=args.output_interval, algorithm=args.algorithm)
     progress = False if args.quiet else None
     out = Path(args.out) if args.out else Path("results") / system.name
-    staging = _output_folder(out, args.force)
-    try:
-        # a signal while the results are written only asks to stop: they are finished
-        with stop_on_signals():
+    # from here on a signal only asks the run to stop; the results are still written
+    with stop_on_signals():
+        staging = _output_folder(out, args.force)
+        try:
             result = simulate(system, progress=progress, spool_dir=staging)
             written = result.write_outputs(staging, plot=args.plot)
             _move_into_place(staging, out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     written = {key: out / path.name for key, path in written.items()}
     if not args.quiet:
         for key, value in result.metrics().items():
