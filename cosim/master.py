@@ -420,7 +420,8 @@ def _format_time(t: float) -> str:
 
 
 def simulate(system: System | str | Path, *, progress: bool | None = None,
-             spool_dir: str | Path | None = None, **load_kwargs: Any) -> Result:
+             spool_dir: str | Path | None = None, instances: Any = None,
+             **load_kwargs: Any) -> Result:
     """Run a system (or load one first with `load_system(system, **load_kwargs)`).
 
     Never raises for a failure of an FMU: the run stops, every FMU is terminated and freed,
@@ -431,6 +432,12 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
     temporary folder) in blocks, so memory does not grow with the run; the FMUs are
     extracted into one temporary folder, removed on every way out. `progress` shows a
     progress bar (default: when stderr is a terminal).
+
+    `instances` (optional) supplies the FMU instances instead: an object with
+    `acquire(name, fmu_path) -> Slave` (an instantiated slave, not yet set up) and
+    `release(name, slave, reusable)`, which takes each one back at the end instead of its
+    being freed (`reusable` is False after a failure). An ensemble keeps its FMUs loaded
+    between runs this way (cosim/ensemble/pool.py).
     """
     if not isinstance(system, System):
         system = load_system(system, **load_kwargs)
@@ -439,11 +446,11 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
     if progress is None:
         progress = sys.stderr.isatty()
     with stop_on_signals() as stop:
-        return _simulate(system, progress, spool_dir, stop)
+        return _simulate(system, progress, spool_dir, stop, instances)
 
 
 def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
-              stop: list[int]) -> Result:
+              stop: list[int], instances: Any = None) -> Result:
     n, h, start = system.n_steps, system.step, system.start_time
     rec_every = system.output_every
     layout = _Layout(system)
@@ -471,6 +478,9 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
                 raise _Interrupted(0)
             fmu_path = system.components[name].fmu
             try:
+                if instances is not None:
+                    slaves[name] = instances.acquire(name, fmu_path)
+                    continue
                 unzip = work / name
                 extract(str(fmu_path), unzipdir=str(unzip))
                 slaves[name] = open_slave(fmu_path, instance_name=name, unzip_dir=unzip)
@@ -522,10 +532,14 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
         failure = _interrupted(stop[0], start + err.k * h)
     except BaseException:
         spool.discard()
+        failure = _Failure("exception", None, "")
         raise
     finally:
-        for slave in slaves.values():
+        for name, slave in slaves.items():
             try:
+                if instances is not None:
+                    instances.release(name, slave, failure is None)
+                    continue
                 slave.free()
             except Exception:  # one FMU failing to free must not keep the others alive
                 pass
