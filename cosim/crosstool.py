@@ -357,13 +357,15 @@ def ecos_unavailable_reason() -> str | None:
 
 def run_in_ecos(path: Path, stop: float, step: float, parameter_set: str | None = None,
                 workdir: Path | None = None, timeout: float = 300.0,
-                preload: bool = False) -> EcosRun:
+                preload: bool | None = None) -> EcosRun:
     """Run an FMU or SSP in the `ecos` command line (a C++ process) from t = 0 to `stop`.
 
     Results are keyed "instance.variable" as ecos names them (a lone FMU's instance is
     "instance"), plus "time" and "iterations". ecos writes values with "%f", i.e. 6
     decimals: compare with an absolute tolerance of 1e-6. Without `workdir` ecos runs in
-    a temporary folder that is removed afterwards (`csv_path` is then None).
+    a temporary folder that is removed afterwards (`csv_path` is then None). `preload`
+    (default: only where this machine builds FMUs without the loader, i.e. without a C
+    compiler) runs ecos with libpython in LD_PRELOAD, as pythonfmu's plain binary needs.
     """
     n = _steps(0.0, stop, step)
     if n < 10:
@@ -382,6 +384,10 @@ def run_in_ecos(path: Path, stop: float, step: float, parameter_set: str | None 
                "-l", "warn"]  # no progress lines
     if parameter_set:
         command += ["--parameterSet", parameter_set]
+    if preload is None:
+        from .loader import unavailable_reason
+
+        preload = unavailable_reason() is not None
     env = ecos_environment(preload=preload)
     try:
         proc = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True,
