@@ -21,6 +21,7 @@ then says at the top that its numbers are not comparable.
 
 from __future__ import annotations
 
+import base64
 import csv
 import hashlib
 import html
@@ -46,6 +47,7 @@ from .report_findings import (
     BODY_LENGTH,
     CAVITY_LENGTH_REF,
     CLAIMS,
+    MISS,
     NA,
     SHRINK_FACTOR,
     Finding,
@@ -659,11 +661,53 @@ def render_markdown(ctx: ReportContext, findings: Sequence[Finding],
     if notes:
         lines += ["Notes of the system loader:", "", *notes, ""]
     lines += ["## Figures", ""]
+    explanations = miss_explanations()
     for entry in figures:
         lines += [f"### {entry.figure}", "", entry.caption, ""]
         lines += [f"![{entry.figure}: {Path(img).stem}]({img})" for img in entry.images]
         lines.append("")
+        own = [f for f in findings if _same_figure(f.figure, entry.figure)]
+        if own:
+            lines += ["| quantity | variant | paper | ours | verdict | note |",
+                      "|---|---|---|---|---|---|"]
+            lines += ["| " + " | ".join(_cell(x) for x in (
+                f.quantity, f.variant, f.paper, f.value_text,
+                "**miss**" if f.verdict == MISS else f.verdict, f.note)) + " |" for f in own]
+            lines.append("")
+        if any(f.verdict == MISS for f in own):
+            why = [text for figs, text in explanations if entry.figure in figs]
+            lines += [f"> **Why it misses** (docs/results.md): {text}" for text in why]
+            if why:
+                lines.append("")
     return "\n".join(lines).rstrip() + "\n"
+
+
+_FIGURE_NUMBER = re.compile(r"Fig\. (\d+)")
+RESULTS_DOC = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+
+
+def _same_figure(finding_figure: str, entry_figure: str) -> bool:
+    """"Fig. 17c" belongs to "Fig. 17", "Fig. 1" does not own "Fig. 17"."""
+    a, b = _FIGURE_NUMBER.match(finding_figure), _FIGURE_NUMBER.match(entry_figure)
+    return bool(a and b and a.group(1) == b.group(1))
+
+
+def miss_explanations(path: Path = RESULTS_DOC) -> list[tuple[set[str], str]]:
+    """(figures named in the heading, first paragraph) of each subsection of the results
+    page's account of the misses, so that the report shows each beside its figure; empty
+    where the page is not there (an installed package without the repository's docs)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError:
+        return []
+    out: list[tuple[set[str], str]] = []
+    for block in re.split(r"^### ", text, flags=re.M)[1:]:
+        heading, _, body = block.partition("\n")
+        figures = {f"Fig. {n}" for n in _FIGURE_NUMBER.findall(heading)}
+        paragraph = body.strip().split("\n\n")[0].split("\n## ")[0]
+        if figures and paragraph:
+            out.append((figures, " ".join(paragraph.split())))
+    return out
 
 
 # --------------------------------------------------------------------- markdown -> HTML
@@ -696,9 +740,33 @@ def _table_cells(line: str) -> list[str]:
     return [c.strip().replace("\\|", "|") for c in cells]
 
 
-def markdown_to_html(text: str, title: str = "report") -> str:
+_VERDICT_CLASS = {"pass": "pass", "<strong>miss</strong>": "miss", "n.a.": "na"}
+_IMG_SRC = re.compile(r'<img alt="([^"]*)" src="([^"]+)">')
+# Counts, once the page has loaded, the figures that decoded: the headless-browser check
+# reads it from the DOM (body data-figures="loaded/total").
+_LOAD_PROBE = ("<script>window.addEventListener('load',function(){var i=document.images,"
+               "n=0;for(var k=0;k<i.length;k++){if(i[k].complete&&i[k].naturalWidth>0)n++;}"
+               "document.body.setAttribute('data-figures',n+'/'+i.length);});</script>")
+
+
+def _embed_images(body: str, base: Path) -> str:
+    """Images as data: URIs, so that the page is one self-contained file."""
+    def embed(match: re.Match[str]) -> str:
+        alt, src = match.group(1), match.group(2)
+        path = base / src
+        try:
+            data = base64.b64encode(path.read_bytes()).decode("ascii")
+        except OSError:
+            return f'<p class="missing">figure {html.escape(src)} is missing</p>'
+        return f'<img alt="{alt}" src="data:image/png;base64,{data}">'
+    return _IMG_SRC.sub(embed, body)
+
+
+def markdown_to_html(text: str, title: str = "report", base: Path | None = None) -> str:
     """The subset of Markdown that render_markdown writes: headings, paragraphs, pipe
-    tables, images, links, bold, code spans, "- " lists and "> " quotes."""
+    tables, images, links, bold, code spans, "- " lists and "> " quotes. With `base` (the
+    folder the image paths are relative to) every image is embedded in the page. Verdict
+    cells are coloured."""
     body: list[str] = []
     lines = text.splitlines()
     i = 0
@@ -719,8 +787,7 @@ def markdown_to_html(text: str, title: str = "report") -> str:
                 set(c) <= set("-: ") for c in r)]
             body.append("<table>\n<tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head)
                         + "</tr>")
-            body += ["<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>"
-                     for r in rest]
+            body += ["<tr>" + "".join(_td(_inline(c)) for c in r) + "</tr>" for r in rest]
             body.append("</table>")
         elif line.startswith("- "):
             items = []
@@ -741,10 +808,20 @@ def markdown_to_html(text: str, title: str = "report") -> str:
              "table{border-collapse:collapse;font-size:0.85em}"
              "td,th{border:1px solid #bbb;padding:3px 6px;vertical-align:top}"
              "th{background:#eee}img{max-width:100%}"
-             "blockquote{background:#fee;border-left:4px solid #c00;padding:0.5em 1em}")
+             "td.pass{background:#d9f2d9}td.miss{background:#f8d0d0}td.na{color:#777}"
+             "blockquote{background:#fff4e0;border-left:4px solid #e08000;padding:0.5em 1em}"
+             ".missing{color:#c00}")
+    page = "\n".join(body)
+    if base is not None:
+        page = _embed_images(page, base)
     return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(title)}</title><style>{style}</style></head><body>\n"
-            + "\n".join(body) + "\n</body></html>\n")
+            + page + "\n" + _LOAD_PROBE + "\n</body></html>\n")
+
+
+def _td(content: str) -> str:
+    cls = _VERDICT_CLASS.get(content.strip())
+    return f'<td class="{cls}">{content}</td>' if cls else f"<td>{content}</td>"
 
 
 # ------------------------------------------------------------------------------- report
@@ -813,7 +890,8 @@ def run_report(out: Path, fmu_dir: Path | None = None, quick: bool = False) -> P
                             dqn=dqn, policy_note=fmu_policy_note(fmu_dir, dqn.policy))
         text = render_markdown(ctx, findings, outcomes, figures)
         index = atomic_write_text(out / "index.md", text)
-        atomic_write_text(out / "index.html", markdown_to_html(text, "supercav report"))
+        atomic_write_text(out / "index.html",
+                          markdown_to_html(text, "supercav report", base=out))
         payload = {"quick": quick, "started": started.isoformat(),
                    "wall_time_s": ctx.wall_time, "summary": counts,
                    "findings": [_finding_dict(f) for f in findings],
