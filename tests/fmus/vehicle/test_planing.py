@@ -139,7 +139,12 @@ def test_steady_planing_integrates_to_the_closed_form() -> None:
             eps + math.tan(alpha) * (s - s_w))**3
 
     moment = quad(lambda s: (0.5 - s) * per_length(s), s_w, 0.8)[0]
-    assert quad(per_length, s_w, 0.8)[0] == pytest.approx(force, rel=1e-10)
+    # quad asked for 1e-12 relative: its default (epsrel 1.5e-8) would not back a 1e-10
+    # check, whatever it happens to reach in one scipy release. 1e-10 then stands well
+    # above both errors: quad's 1e-12 and the closed form's few ulp (its cancellation
+    # 1 - (eps/(eps + h_t))^2 = 0.17 costs under one digit)
+    assert quad(per_length, s_w, 0.8, epsabs=0.0, epsrel=1e-12)[0] == pytest.approx(
+        force, rel=1e-10)
     # midpoint rule over 500 sections: error ~ (ds h'/eps)^2 / 24 ~ 1e-8
     assert m.planing_force[1] == pytest.approx(force, rel=1e-6)
     assert m.planing_force[[0, 2]] == pytest.approx([0.0, 0.0], abs=1e-9)
