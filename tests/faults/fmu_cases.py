@@ -2,7 +2,7 @@
 CASE FMU_DIR`) through FMPy, the way a host calls an FMU.
 
 A case does something a host should not do (or something an attacker would) and prints one
-line `RESULT {json}` with what came back: the statuses of the calls, the messages the FMU
+line `RESULT name {json}` with what came back: the statuses of the calls, the messages the FMU
 logged, and whether the values it returned are the right ones or clearly marked as no
 value (NaN). Then the child frees the FMU and exits normally, so that a crash at exit (a
 double release in pythonfmu, say) is seen by the harness as a crash of the host.
@@ -31,6 +31,10 @@ CASES: dict[str, Callable[[Path], dict[str, Any]]] = {}
 def case(fn: Callable[[Path], dict[str, Any]]) -> Callable[[Path], dict[str, Any]]:
     CASES[fn.__name__.removeprefix("case_")] = fn
     return fn
+
+
+ALONE = {"ctrl_c_during_steps"}
+"""Cases that need a process of their own (this one signals its process)."""
 
 
 class Calls:
@@ -489,10 +493,12 @@ def case_ctrl_c_during_steps(fmu_dir: Path) -> dict[str, Any]:
 
 
 def main() -> None:
-    name, fmu_dir = sys.argv[1], Path(sys.argv[2])
-    result = CASES[name](fmu_dir)
-    print("RESULT " + json.dumps(result), flush=True)
-    # a normal exit: the interpreter's teardown runs, where double releases crash
+    """Run the comma-separated cases of argv[1], one RESULT line each, then exit normally
+    (the interpreter's teardown runs, where double releases crash)."""
+    names, fmu_dir = sys.argv[1].split(","), Path(sys.argv[2])
+    for name in names:
+        result = CASES[name](fmu_dir)
+        print(f"RESULT {name} " + json.dumps(result), flush=True)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from .fmu_cases import ALONE
 from .fmu_cases import CASES as FMU_CASES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -68,32 +69,49 @@ def _crashed(returncode: int, stderr: str) -> str:
 
 
 # ------------------------------------------------------------------------ FMU cases
-def run_fmu_case(name: str, fmu_dir: Path, work: Path) -> Outcome:
-    tmp = work / f"fmu-{name}"
-    tmp.mkdir(parents=True)
+def run_fmu_cases(names: list[str], fmu_dir: Path, work: Path) -> list[Outcome]:
+    """Run `names` in one child; if it ends badly (a crash, say at exit, or a hang), run
+    each case in a child of its own, so that the outcome belongs to the case that had it."""
+    outcomes = _fmu_child(names, fmu_dir, work)
+    if len(names) > 1 and any(o.outcome in (CRASH, HANG) for o in outcomes):
+        return [o for name in names for o in _fmu_child([name], fmu_dir, work)]
+    return outcomes
+
+
+def _fmu_child(names: list[str], fmu_dir: Path, work: Path) -> list[Outcome]:
+    tmp = Path(tempfile.mkdtemp(prefix="fmu-", dir=work))
     clock = time.perf_counter()
+    limit = FMU_TIMEOUT * len(names)
     try:
         p = subprocess.run([sys.executable, "-X", "faulthandler", "-m",
-                            "tests.faults.fmu_cases", name, str(fmu_dir)],
-                           capture_output=True, text=True, timeout=FMU_TIMEOUT, cwd=tmp,
+                            "tests.faults.fmu_cases", ",".join(names), str(fmu_dir)],
+                           capture_output=True, text=True, timeout=limit, cwd=tmp,
                            env=_env(tmp, fmu_dir))
     except subprocess.TimeoutExpired:
-        return Outcome(name, HANG, f"no answer in {FMU_TIMEOUT:g} s", FMU_TIMEOUT)
-    seconds = time.perf_counter() - clock
-    outcome, detail = classify_fmu(p.returncode, p.stdout, p.stderr)
-    return Outcome(name, outcome, detail, seconds)
+        return [Outcome(n, HANG, f"no answer in {limit:g} s", limit / len(names))
+                for n in names]
+    seconds = (time.perf_counter() - clock) / len(names)
+    results = {}
+    for line in p.stdout.splitlines():
+        if line.startswith("RESULT "):
+            name, _, text = line[len("RESULT "):].partition(" ")
+            results[name] = text
+    out = []
+    for name in names:
+        outcome, detail = classify_fmu(p.returncode, results.get(name), p.stderr)
+        out.append(Outcome(name, outcome, detail, seconds))
+    return out
 
 
-def classify_fmu(returncode: int, stdout: str, stderr: str) -> tuple[str, str]:
+def classify_fmu(returncode: int, result_text: str | None, stderr: str) -> tuple[str, str]:
     crash = _crashed(returncode, stderr)
     if crash:
         return CRASH, crash
-    lines = [x for x in stdout.splitlines() if x.startswith("RESULT ")]
     if "Traceback" in stderr:
         return TRACEBACK, stderr.strip().splitlines()[-1][:200]
-    if returncode != 0 or not lines:
+    if returncode != 0 or result_text is None:
         return CRASH, f"exit status {returncode} without a result: {stderr.strip()[-200:]}"
-    result = json.loads(lines[-1][len("RESULT "):])
+    result = json.loads(result_text)
     statuses, messages = result["statuses"], result["messages"]
     texts = [text for _, text in messages]
     if 4 in statuses or any("Fatal py exception" in t for t in texts):
@@ -110,6 +128,28 @@ def classify_fmu(returncode: int, stdout: str, stderr: str) -> tuple[str, str]:
                             f"{complaints[-2:]}")
         return HANDLED, said[-1][:160]
     return HANDLED, result.get("note", f"statuses {statuses}")
+
+
+def fmu_groups(size: int = 6) -> list[list[str]]:
+    """The FMU cases in groups of at most `size` sharing a child, by the FMU they load
+    first (so a heavy import is paid once per group); ALONE cases alone."""
+    import inspect
+
+    def first_fmu(name: str) -> str:
+        source = inspect.getsource(FMU_CASES[name])
+        for fmu in ("Cavity", "Vehicle", "PitchADRC"):
+            if f'"{fmu}"' in source:
+                return fmu
+        return "TestIntegrator"
+
+    groups: list[list[str]] = [[n] for n in FMU_CASES if n in ALONE]
+    by_fmu: dict[str, list[str]] = {}
+    for name in FMU_CASES:
+        if name not in ALONE:
+            by_fmu.setdefault(first_fmu(name), []).append(name)
+    for names in by_fmu.values():
+        groups += [names[k:k + size] for k in range(0, len(names), size)]
+    return groups
 
 
 # ------------------------------------------------------------------------ CLI cases
@@ -343,12 +383,12 @@ def _signal_once_recording(proc: subprocess.Popen, folder: Path, signum: int) ->
 def run_suite(fmu_dir: Path, workers: int = 2) -> list[Outcome]:
     work = Path(tempfile.mkdtemp(prefix="supercav-faults-"))
     try:
-        jobs: list[Callable[[], Outcome]] = []
+        jobs: list[Callable[[], list[Outcome]]] = []
         # the slow ones first, so that two workers finish together
-        jobs += [lambda c=c: run_cli_case(c, fmu_dir, work) for c in CLI_CASES]
-        jobs += [lambda n=n: run_fmu_case(n, fmu_dir, work) for n in FMU_CASES]
+        jobs += [lambda c=c: [run_cli_case(c, fmu_dir, work)] for c in CLI_CASES]
+        jobs += [lambda g=g: run_fmu_cases(g, fmu_dir, work) for g in fmu_groups()]
         with ThreadPoolExecutor(workers) as pool:
-            return list(pool.map(lambda job: job(), jobs))
+            return [o for found in pool.map(lambda job: job(), jobs) for o in found]
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
