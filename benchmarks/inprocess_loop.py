@@ -23,7 +23,8 @@ else is what the master and the FMU wrappers do, so that the two runs give the s
 
 The wiring is the one of the depth scenarios (the [connections] of
 cosim/scenarios/depth-*.toml); the order, step multiples, signals and the controllers'
-parameters are read from the scenario file, and a scenario that sets parameters of the
+parameters are read from the scenario file (and the Vehicle's thrust_mode, with the
+SpeedHold propulsion driving its thrust), and a scenario that sets other parameters of the
 Cavity, the Vehicle or the DQN is refused rather than run differently.
 """
 
@@ -71,13 +72,16 @@ _CONTROLLERS = {  # FMU file -> (role, module of its slave class under fmus.cont
     "DepthLoop.fmu": ("depth", "depth_loop_fmu"),
     "VentilationPI.fmu": ("ventilation", "ventilation_pi_fmu"),
     "VentilationConstant.fmu": ("ventilation", "ventilation_constant_fmu"),
+    "SpeedHold.fmu": ("speed", "speed_hold_fmu"),
 }
 _ROLE_OUTPUT = {"depth": ("theta_ref", "theta_ref"), "pitch": ("delta_h", "delta_h"),
-                "ventilation": ("ventilation.mass_flow", "mass_flow")}
+                "ventilation": ("ventilation.mass_flow", "mass_flow"),
+                "speed": ("thrust", "thrust")}
 """role -> (the FMU output the loop passes on, the Bus attribute that holds it)"""
 _BUS_INPUT = {"depth_ref": "depth_ref", "depth": "depth", "depth_rate": "depth_rate",
               "theta_ref": "theta_ref", "theta": "theta", "omega_z": "omega_z",
-              "speed": "speed", "cavity.length": "length", "cavity.length_ref": "length_ref"}
+              "speed": "speed", "cavity.length": "length", "cavity.length_ref": "length_ref",
+              "speed_command": "speed_command", "sigma": "sigma"}
 """FMU input name of a controller -> the Bus attribute that drives it"""
 
 
@@ -102,8 +106,10 @@ class Bus:
         self.length = 0.0
         # controllers
         self.theta_ref = self.delta_h = self.mass_flow = 0.0
+        self.thrust = float(vs["thrust_input"])
         # signals
         self.depth_ref = self.length_ref = 0.0
+        self.speed_command = 0.0
         self.vehicle_starts, self.cavity_starts = vs, cs
 
     def snapshot(self) -> tuple:
@@ -111,7 +117,7 @@ class Bus:
                 tuple(self.cav_force.tolist()), tuple(self.attitude.tolist()), self.depth,
                 self.depth_rate, self.speed, self.theta, self.omega_z,
                 self.stations.tobytes(), self.sigma, self.length, self.theta_ref,
-                self.delta_h, self.mass_flow)
+                self.delta_h, self.mass_flow, self.thrust)
 
 
 # ----------------------------------------------------------------------------- components
@@ -183,10 +189,11 @@ class VehicleStep:
 
     name = "vehicle"
 
-    def __init__(self, bus: Bus) -> None:
+    def __init__(self, bus: Bus, thrust_mode: str | None = None) -> None:
         self.bus = bus
         st = bus.vehicle_starts
-        self.params = VehicleParams()
+        self.params = VehicleParams() if thrust_mode is None else VehicleParams(
+            thrust_mode=thrust_mode)
         self.block = np.array([[st[f"station[{k}].{f}"] for k in range(1, K + 1)] for f in (
             "radius", "radius_rate", "offset.y", "offset.z", "axis_velocity.y",
             "axis_velocity.z")])
@@ -200,6 +207,7 @@ class VehicleStep:
         self.block[:] = bus.stations
         inputs.delta_h = bus.delta_h
         inputs.sigma = bus.sigma
+        inputs.thrust = bus.thrust
 
     def build(self) -> None:
         self.model = VehicleModel(self.params)
@@ -256,6 +264,8 @@ class ControllerStep:
 
     def build(self) -> None:
         self.model = self.slave.CONTROLLER(**self.kwargs)
+        if self.name == "speed":  # SpeedHold starts from its initial inputs (its FMU does)
+            self.model.start(**{kw: getattr(self.bus, attr) for kw, attr in self.inputs})
         self.last = None
         self.publish()
 
@@ -313,7 +323,10 @@ class InProcessSystem:
         self.n = round((self.stop - self.start) / self.h)
         comps = raw["components"]
         for name, comp in comps.items():
-            if comp.get("parameters") and Path(comp["fmu"]).name not in _CONTROLLERS:
+            extra = dict(comp.get("parameters") or {})
+            if Path(comp["fmu"]).name == "Vehicle.fmu":
+                extra.pop("thrust_mode", None)  # VehicleStep takes it
+            if extra and Path(comp["fmu"]).name not in _CONTROLLERS:
                 raise ValueError(f"{scenario}: parameters of {name} are not supported "
                                  "in-process (only the controllers')")
         mult = dict(exp.get("step_multiples", {}))
@@ -326,7 +339,7 @@ class InProcessSystem:
             if fmu == "Cavity.fmu" and name == "cavity":
                 made[name] = CavityStep(bus)
             elif fmu == "Vehicle.fmu" and name == "vehicle":
-                made[name] = VehicleStep(bus)
+                made[name] = VehicleStep(bus, comp.get("parameters", {}).get("thrust_mode"))
             elif fmu == "VentilationDQN.fmu" and name == "ventilation":
                 made[name] = DqnStep(bus, policy)
             elif fmu in _CONTROLLERS and _CONTROLLERS[fmu][0] == name:
@@ -350,7 +363,8 @@ class InProcessSystem:
                 raise ValueError(f"{scenario}: signals.{sname}: {problems}")
             targets = sig.targets
             attr = {"depth.depth_ref": "depth_ref",
-                    "ventilation.cavity.length_ref": "length_ref"}
+                    "ventilation.cavity.length_ref": "length_ref",
+                    "speed.speed_command": "speed_command"}
             if len(targets) != 1 or targets[0] not in attr:
                 raise ValueError(f"{scenario}: signal {sname} drives {targets}")
             self.signals.append((sig, attr[targets[0]]))
@@ -369,7 +383,8 @@ class InProcessSystem:
         """The master's initialisation: build from the start values, then sweeps."""
         bus = self.bus
         # every FMU is built from its own start values first: the Cavity's and the Vehicle's
-        # are in their constructors, and no controller's initial outputs depend on its inputs
+        # are in their constructors; of the controllers only SpeedHold's initial output
+        # depends on its inputs, and the sweeps rebuild it from the others' outputs
         for comp in self.components:
             comp.build()
         self._set_signals(self.start)
