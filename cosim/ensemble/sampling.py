@@ -96,11 +96,17 @@ def make_cases(spec: Spec, n_cases: int, seed: int | None = None,
                                 raise ValueError(f"{p.name}: no nominal value of {target} "
                                                  f"in system {entry.label}")
                             overrides[target] = float(base) * float(value)
+                        elif target in p.scales:
+                            overrides[target] = p.scales[target] * float(value)
                         else:
                             overrides[target] = value
                 for key, value in point.items():
                     values[key] = value
-                    overrides[key] = value
+                    derived = entry.grid_targets.get(key)
+                    if derived is None:
+                        overrides[key] = value
+                    for target, (a, p) in (derived or {}).items():
+                        overrides[target] = a * float(value) ** p
                 cases.append(Case(len(cases), j, entry.label, values, overrides))
     return cases
 

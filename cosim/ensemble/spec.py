@@ -11,9 +11,13 @@ A spec is a TOML file (docs/ensembles.md has the full format)::
 
     [[system]]                       # one or more; a case runs one of them
     label = "adrc"
-    source = "robustness-adrc.toml"  # a system file (relative to the spec) or a scenario
+    source = "depth-dqn-adrc"        # a system file (relative to the spec) or a scenario
+    extend = "systems/sensor.toml"   # optional: TOML merged into it (tables key by key)
+    set = { "pitch.b0" = 40.0 }      # optional: fixed values for every case of it
     [system.grid]                    # optional: every case of this system at each point
     "pitch.wo" = [20.0, 40.0]
+    wc = { values = [10.0, 15.0], targets = { "pitch.kp" = [1.0, 2], "pitch.kw" = [3.0, 1] } }
+                                     # a column setting several variables: a * value**p
 
     [parameters.mass]                # a random parameter, drawn once per draw
     targets = ["vehicle.mass"]       # what `supercav run --set` accepts; default [name]
@@ -21,6 +25,7 @@ A spec is a TOML file (docs/ensembles.md has the full format)::
     low = 0.95
     high = 1.05
     relative = true                  # the draw multiplies each target's nominal value
+                                     # (targets = { "a.x" = 2.0 }: a.x = 2.0 * draw)
 
     [success]                        # a case succeeds when its run is ok and ...
     depth_settling_time_s = { max = 8.0 }
@@ -62,6 +67,8 @@ class Parameter:
     distribution: str
     fields: dict[str, Any]
     relative: bool = False
+    scales: dict[str, float] = field(default_factory=dict)
+    """target -> factor: the target is set to the draw times it (targets given as a table)"""
 
 
 @dataclass
@@ -71,6 +78,9 @@ class SystemEntry:
     raw: dict[str, Any]
     """The system file, parsed: shipped to the workers as data."""
     grid: dict[str, list[Any]] = field(default_factory=dict)
+    grid_targets: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
+    """grid column -> {target: (a, p)}: the target is set to a * value**p (a column without
+    an entry sets the variable it names)"""
     overrides: dict[str, Any] = field(default_factory=dict)
     """Fixed `--set` values applied to every case of this system."""
 
@@ -104,8 +114,7 @@ class Spec:
 
 
 def study_names() -> list[str]:
-    return sorted(p.stem for p in BUILTIN_STUDIES.glob("*.toml") if not p.stem.startswith("_")
-                  and "system" not in p.stem)
+    return sorted(p.stem for p in BUILTIN_STUDIES.glob("*.toml"))
 
 
 def resolve_spec(source: str | Path) -> Path:
@@ -118,6 +127,17 @@ def resolve_spec(source: str | Path) -> Path:
         return builtin
     raise SpecError(f"{source}: no such ensemble spec or built-in study "
                     f"(built-in: {', '.join(study_names())})")
+
+
+def merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """`base` with `extra` merged in: tables merged key by key, any other value replaced."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def _system_raw(source: str, base: Path | None) -> dict[str, Any]:
@@ -148,6 +168,15 @@ def _check_parameter(name: str, table: dict[str, Any], errors: list[str]) -> Par
     targets = table.get("targets", [name])
     if isinstance(targets, str):
         targets = [targets]
+    scales: dict[str, float] = {}
+    if isinstance(targets, dict):
+        try:
+            scales = {t: float(a) for t, a in targets.items()}
+        except (TypeError, ValueError):
+            errors.append(f"{entry}: targets as a table maps each variable to a number "
+                          "(the draw times that number is set)")
+            return None
+        targets = list(targets)
     if not targets or not all(isinstance(t, str) and "." in t for t in targets):
         errors.append(f"{entry}: targets must be names like component.variable or "
                       "signal.field")
@@ -166,7 +195,8 @@ def _check_parameter(name: str, table: dict[str, Any], errors: list[str]) -> Par
         elif weights is not None and (len(weights) != len(values) or min(weights) < 0
                                       or sum(weights) <= 0):
             errors.append(f"{entry}: weights must be one non-negative number per value")
-    return Parameter(name, tuple(targets), dist, fields, bool(table.get("relative", False)))
+    return Parameter(name, tuple(targets), dist, fields, bool(table.get("relative", False)),
+                     scales)
 
 
 def load_spec(source: str | Path) -> Spec:
@@ -197,17 +227,36 @@ def load_spec(source: str | Path) -> Spec:
         if label in labels:
             errors.append(f"[[system]] {label}: label used twice")
         labels.add(label)
-        grid = item.get("grid", {})
-        for key, values in grid.items():
+        grid: dict[str, list[Any]] = {}
+        grid_targets: dict[str, dict[str, tuple[float, float]]] = {}
+        for key, values in item.get("grid", {}).items():
+            if isinstance(values, dict):
+                targets = values.get("targets", {})
+                try:
+                    grid_targets[key] = {t: (float(a), float(p))
+                                         for t, (a, p) in targets.items()}
+                except (TypeError, ValueError):
+                    errors.append(f"[[system]] {label}: grid {key}: targets maps each "
+                                  "variable to [a, p] (set to a * value**p)")
+                values = values.get("values")
             if not isinstance(values, list) or not values:
                 errors.append(f"[[system]] {label}: grid {key} must be a non-empty list")
+                continue
+            grid[key] = values
         try:
             raw_system = _system_raw(source_name, path.parent)
         except SpecError as err:
             errors.append(f"[[system]] {label}: {err}")
             continue
-        systems.append(SystemEntry(label, source_name, raw_system, dict(grid),
-                                   dict(item.get("set", {}))))
+        extends = item.get("extend", [])
+        for fragment in [extends] if isinstance(extends, str) else extends:
+            try:
+                raw_system = merge(raw_system, _system_raw(fragment, path.parent))
+            except SpecError as err:
+                errors.append(f"[[system]] {label}: extend: {err}")
+        systems.append(SystemEntry(label, source_name, raw_system, grid=grid,
+                                   grid_targets=grid_targets,
+                                   overrides=dict(item.get("set", {}))))
     if not raw.get("system"):
         errors.append("[[system]]: name at least one system")
     parameters = []

@@ -41,6 +41,27 @@ DEPTH_OUTPUTS = (
     Var("theta_ref", "output", "rad", "pitch angle command for the pitch loop"),
 )
 
+HEADING_INPUTS = (
+    Var("psi_ref", "input", "rad", "heading (yaw) angle command (positive nose to port)", 0.0,
+        min=-100.0, max=100.0),
+    Var("psi", "input", "rad", "measured heading angle", 0.0, min=-100.0, max=100.0),
+    Var("omega_y", "input", "rad/s", "measured yaw rate, body y (positive nose to port)",
+        0.0, min=-100.0, max=100.0),
+)
+HEADING_OUTPUTS = (
+    Var("delta_v", "output", "rad", "vertical cavitator rudder angle (positive nose to "
+        "port)"),
+)
+
+GUIDANCE_INPUTS = (
+    Var("heading_command", "input", "rad", "heading to reach (positive to port)", 0.0,
+        min=-100.0, max=100.0),
+    Var("psi", "input", "rad", "measured heading angle", 0.0, min=-100.0, max=100.0),
+)
+GUIDANCE_OUTPUTS = (
+    Var("psi_ref", "output", "rad", "heading reference for the heading loop"),
+)
+
 SPEED_INPUTS = (
     Var("speed", "input", "m/s", "measured vehicle speed", 70.0, min=1.0, max=500.0),
     Var("speed_command", "input", "m/s", "speed to hold", 70.0, min=1.0, max=500.0),
@@ -53,11 +74,26 @@ SPEED_OUTPUTS = (
     Var("thrust", "output", "N", "axial thrust of the propulsion"),
 )
 
+SENSOR_UNITS = ("m", "m/s", "rad", "rad/s")
+"""Unit of each channel of a Sensor FMU (the count and the units are fixed at build: a
+connection checks units). The shipped systems measure depth, depth rate, pitch angle and
+pitch rate with them."""
+SENSOR_CHANNELS = len(SENSOR_UNITS)
+SENSOR_INPUTS = tuple(
+    Var(f"u[{k}]", "input", unit, f"true value of channel {k}", 0.0)
+    for k, unit in enumerate(SENSOR_UNITS, start=1))
+SENSOR_OUTPUTS = tuple(
+    Var(f"y[{k}]", "output", unit, f"measured value of channel {k}")
+    for k, unit in enumerate(SENSOR_UNITS, start=1))
+
 ROLES = {
     "ventilation": (VENTILATION_INPUTS, VENTILATION_OUTPUTS),
     "pitch": (PITCH_INPUTS, PITCH_OUTPUTS),
     "depth": (DEPTH_INPUTS, DEPTH_OUTPUTS),
     "speed": (SPEED_INPUTS, SPEED_OUTPUTS),
+    "heading": (HEADING_INPUTS, HEADING_OUTPUTS),
+    "guidance": (GUIDANCE_INPUTS, GUIDANCE_OUTPUTS),
+    "sensor": (SENSOR_INPUTS, SENSOR_OUTPUTS),
 }
 
 
