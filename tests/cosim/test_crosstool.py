@@ -422,3 +422,28 @@ def test_main_loop_in_fmpy_simulate_ssp_is_refused_for_known_reasons(
     logged = capfd.readouterr()
     assert "at t = 0 s: input" in logged.out + logged.err
     assert "= 0.0 m/s is outside its valid range" in logged.out + logged.err
+
+
+# Exit: pythonfmu 0.7.0's library destructor used to decrement a count in freed memory at
+# every process exit ("corrupted double-linked list", depending on the heap's history; see
+# docs/compliance.md). The loader releases the state first. A few repetitions here; 20 of
+# every FMU in benchmarks/bench_exit.py.
+def _bench_exit():
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_exit.py"
+    spec = importlib.util.spec_from_file_location("bench_exit", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_python_host_that_loaded_every_fmu_exits_with_status_0(fmu_dir: Path) -> None:
+    fmus = [fmu_dir / f"{s.name}.fmu" for s in CATALOG if not s.testing]
+    clean, failures = _bench_exit().python_runs(fmus, 1)
+    assert (clean, failures) == (1, [])
+
+
+@needs_ecos
+@pytest.mark.parametrize("name", ["Vehicle", "Cavity"])
+def test_ecos_exits_cleanly_again_and_again(fmu_dir: Path, name: str) -> None:
+    clean, failures = _bench_exit().ecos_runs(fmu_dir / f"{name}.fmu", 2)
+    assert (clean, failures) == (2, [])
