@@ -394,7 +394,7 @@ def stop_on_signals() -> Iterator[list[int]]:
     the main thread (where Python cannot install handlers) nothing changes.
     """
     if threading.current_thread() is not threading.main_thread():
-        yield _stop_request
+        yield [0]  # no handler, so nothing will ever ask this run to stop
         return
     if _handlers_depth[0] == 0:
         _stop_request[0] = 0
