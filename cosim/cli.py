@@ -132,7 +132,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     progress = False if args.quiet else None
     out = Path(args.out) if args.out else Path("results") / system.name
     # from here on a signal only asks the run to stop; the results are still written
-    with stop_on_signals():
+    with stop_on_signals(redeliver=False):
         staging = _output_folder(out, args.force)
         try:
             result = simulate(system, progress=progress, spool_dir=staging)

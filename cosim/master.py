@@ -385,18 +385,24 @@ def _request_stop(signum: int, _frame: Any) -> None:
 
 
 @contextlib.contextmanager
-def stop_on_signals() -> Iterator[list[int]]:
+def stop_on_signals(redeliver: bool = True) -> Iterator[list[int]]:
     """While active, SIGINT, SIGTERM and SIGHUP only ask the running simulation to stop.
 
     `simulate` stops at the next step boundary, frees every FMU and returns what it
     recorded with status "interrupted" (`Result.stop_signal` says which signal). Nested
-    uses share one request; the previous handlers come back when the outermost ends. Off
-    the main thread (where Python cannot install handlers) nothing changes.
+    uses share one request; the previous handlers come back when the outermost ends.
+    Then, with `redeliver`, a SIGTERM or SIGHUP whose previous handler was the default
+    one is raised again, so that the process still ends as its sender meant, only after
+    its FMUs are freed and its temporary files removed (a pool terminating its workers
+    relies on that); the CLI passes False, writes the partial results and exits with
+    128 + the signal itself. SIGINT is never raised again: the Result says it. Off the
+    main thread (where Python cannot install handlers) nothing changes.
     """
     if threading.current_thread() is not threading.main_thread():
         yield [0]  # no handler, so nothing will ever ask this run to stop
         return
-    if _handlers_depth[0] == 0:
+    outermost = _handlers_depth[0] == 0
+    if outermost:
         _stop_request[0] = 0
         previous = {sig: signal.signal(sig, _request_stop) for sig in STOP_SIGNALS}
     _handlers_depth[0] += 1
@@ -404,9 +410,13 @@ def stop_on_signals() -> Iterator[list[int]]:
         yield _stop_request
     finally:
         _handlers_depth[0] -= 1
-        if _handlers_depth[0] == 0:
+        if outermost:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+            received = _stop_request[0]
+            if (redeliver and received and received != signal.SIGINT
+                    and previous.get(received) == signal.SIG_DFL):
+                signal.raise_signal(received)
 
 
 def exit_status_of_signal(signum: int) -> int:

@@ -341,7 +341,8 @@ def test_a_signal_stops_the_run_at_a_step_boundary_with_its_samples(chain, fmu_d
     (tmp_path / "tmp").mkdir()
     system = load_system(chain(stop=1e6, step=0.001), fmu_dir=fmu_dir)
     threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
-    r = simulate(system, progress=False)
+    with master.stop_on_signals(redeliver=False):  # else SIGTERM ends pytest after the run
+        r = simulate(system, progress=False)
     assert r.status == "interrupted" and r.stop_signal == signal.SIGTERM
     assert "interrupted by SIGTERM at t=" in r.message
     assert len(r.time) > 10 and r.steps == len(r.time) - 1  # a sample at every step
@@ -376,3 +377,22 @@ def test_a_long_run_allocates_nothing_up_front(chain, fmu_dir):
     threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
     r = simulate(system, progress=False)
     assert r.status == "interrupted" and r.stop_signal == signal.SIGINT and len(r.time) > 1
+
+
+def test_a_sigterm_still_ends_a_library_process_once_the_fmus_are_freed(chain, fmu_dir,
+                                                                        tmp_path):
+    import subprocess
+    import sys
+
+    script = (f"import os, signal, threading\n"
+              f"from cosim.master import simulate\n"
+              f"from cosim.system import load_system\n"
+              f"s = load_system({str(chain(stop=1e6, step=0.001))!r}, fmu_dir={str(fmu_dir)!r})\n"
+              f"threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGTERM)).start()\n"
+              f"simulate(s, progress=False)\n"
+              f"print('not reached')\n")
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       env=env, timeout=120, cwd=Path(__file__).resolve().parents[2])
+    assert p.returncode == -signal.SIGTERM and "not reached" not in p.stdout
+    assert [x.name for x in tmp_path.iterdir()] == ["system.toml"]  # no FMU folder, no spool
