@@ -19,6 +19,9 @@ maps to roles. Definitions (also in docs/master.md):
 - cavity length maximum deviation |L - L_ref|: over t >= start + max(0.5 s, settling time)
   (after settling), over t >= start + 0.5 s when the cavity never settles;
 - speed maximum deviation |V - V_command|: over t >= start + 0.5 s, like the cavity length;
+- heading metrics: the step metrics above on the heading against its command, the times
+  measured from the command's step (rise, settling) and the angles in degrees;
+- roll maximum: largest |phi| over the run, degrees;
 - peak magnitude: max over time of the Euclidean norm of the given components.
 """
 
@@ -44,6 +47,11 @@ ROLES: dict[str, str] = {
     "planing_moment": "planing moment component(s), N.m (a name or a list)",
     "speed": "vehicle speed, m/s",
     "speed_ref": "speed command, m/s (variable or number)",
+    "heading": "heading (yaw) angle psi, rad",
+    "heading_ref": "heading command, rad (variable or number; its step starts the metrics)",
+    "heading_rudder": "vertical cavitator rudder angle, rad",
+    "roll": "roll angle phi, rad",
+    "position": "launch-frame position x, y, z of the vehicle, m (a list of three)",
 }
 METRIC_OPTIONS: dict[str, float] = {
     "transient_s": 0.5,      # cavity and speed metrics start this long after the start
@@ -265,6 +273,20 @@ def compute_metrics(time: np.ndarray, get: Callable[[str], np.ndarray | None],
     if isinstance(speed, np.ndarray) and speed_ref is not None and t.size:
         out["speed_max_dev_m_s"] = max_abs_deviation(t, speed, speed_ref,
                                                      float(t[0]) + opts["transient_s"])
+    heading, heading_ref = signal("heading"), signal("heading_ref")
+    if isinstance(heading, np.ndarray) and heading_ref is not None and t.size:
+        m = step_metrics(t, heading, heading_ref, opts["settling_band"],
+                         opts["final_fraction"])
+        deg = 180.0 / math.pi
+        for key, name, scale in (("rise_time", "heading_rise_time_s", 1.0),
+                                 ("settling_time", "heading_settling_time_s", 1.0),
+                                 ("overshoot", "heading_overshoot_deg", deg),
+                                 ("steady_state_error", "heading_steady_state_error_deg", deg)):
+            if key in m:
+                out[name] = m[key] * scale
+    roll = signal("roll")
+    if isinstance(roll, np.ndarray) and t.size:
+        out["roll_max_abs_deg"] = float(np.max(np.abs(roll))) * 180.0 / math.pi
     force = signals("planing_force")
     if force is not None:
         out["planing_force_peak_N"] = peak_magnitude(*force)

@@ -21,7 +21,8 @@ from .files import atomic_write
 
 MAX_SUBPLOTS = 8
 MAX_GENERIC_COLUMNS = 64
-_ANGLE_ROLES = ("pitch", "pitch_ref", "rudder")
+_ANGLE_ROLES = ("pitch", "pitch_ref", "rudder", "heading", "heading_ref", "heading_rudder",
+                "roll")
 CHATTER_WINDOW_S = 0.05
 """Moving-average window drawn over contact forces, s: about one tail-slap cycle (19 Hz),
 so that the mean force reads through the chatter; the raw trace stays behind it."""
@@ -112,6 +113,11 @@ GROUPS: tuple[tuple[str, str, tuple[tuple[str, str, str, tuple[tuple[str, str, b
         ("Cavity length| vs reference", "cavity length", "m",
          (("cavity_length", "length", False), ("cavity_length_ref", "reference", True))),
         ("Ventilation", "mass flow", "kg/s", (("mass_flow", "injected air", False),)))),
+    ("heading.png", "Heading and roll", (
+        ("Heading| vs command", "heading", "rad", (("heading", "psi", False),
+                                                   ("heading_ref", "command", True))),
+        ("Vertical rudder", "rudder angle", "rad", (("heading_rudder", "delta_v", False),)),
+        ("Roll angle", "roll angle", "rad", (("roll", "phi", False),)))),
     ("planing.png", "Planing", (
         ("Planing force", "force", "N", (("planing_force", "", False),)),
         ("Planing moment", "moment", "N.m", (("planing_moment", "", False),)))),
@@ -128,8 +134,13 @@ GUESSES: dict[str, tuple[str, ...]] = {
     "cavity_length": ("cavity.cavity.length", "cavity.length"),
     "cavity_length_ref": ("ventilation.cavity.length_ref", "cavity.length_ref"),
     "mass_flow": ("cavity.ventilation.mass_flow", "ventilation.mass_flow"),
+    "heading": ("vehicle.attitude.psi", "attitude.psi"),
+    "heading_ref": ("guidance.heading_command", "heading_command"),
+    "heading_rudder": ("vehicle.delta_v", "delta_v"),
+    "roll": ("vehicle.attitude.phi", "attitude.phi"),
 }
 LIST_GUESSES: dict[str, tuple[str, ...]] = {
+    "position": ("vehicle.position.x", "vehicle.position.y", "vehicle.position.z"),
     "planing_force": ("planing.force.y", "planing.force.z"),
     "planing_moment": ("planing.moment.y", "planing.moment.z"),
 }
@@ -282,6 +293,31 @@ def draw_panel(ax: Any, panel: Panel, time: np.ndarray,
         ax.legend(fontsize=8, loc="best")
 
 
+def render_trajectory(time: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+                      path: str | Path, title: str = "") -> Path:
+    """The path of the vehicle in 3-D: launch x forward, z to starboard, depth (-y) down,
+    with its start and end marked."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 5.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    depth = -np.asarray(y, float)
+    ax.plot(x, z, depth, linewidth=1.5, label="path of the centre of mass")
+    ax.scatter([x[0]], [z[0]], [depth[0]], color="g", label=f"t = {time[0]:g} s")
+    ax.scatter([x[-1]], [z[-1]], [depth[-1]], color="r", label=f"t = {time[-1]:g} s")
+    ax.set_xlabel("x (launch, forward) [m]")
+    ax.set_ylabel("z (starboard) [m]")
+    ax.set_zlabel("depth [m]")
+    ax.invert_zaxis()
+    ax.legend(fontsize=8, loc="upper left")
+    if title:
+        ax.set_title(title, fontsize=11)
+    return atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110),
+                        binary=True)
+
+
 def plot_result(result: Any, path_or_dir: str | Path, title: str | None = None) -> list[Path]:
     """Plot a Result: a folder gets one PNG per figure, a `.png` path gets one figure."""
     names = list(result.values)
@@ -296,5 +332,14 @@ def plot_result(result: Any, path_or_dir: str | Path, title: str | None = None) 
         panels = [p for f in figures for p in f.panels]
         return [render(panels, result.time, result.__getitem__, dest, title)]
     dest.mkdir(parents=True, exist_ok=True)
-    return [render(f, result.time, result.__getitem__, dest / f.filename,
-                   f"{title} - {f.title}" if title else f.title) for f in figures]
+    paths = [render(f, result.time, result.__getitem__, dest / f.filename,
+                    f"{title} - {f.title}" if title else f.title) for f in figures]
+    position = roles.get("position")
+    if (isinstance(position, list) and len(position) == 3
+            and all(n in result.values for n in position)
+            and np.ptp(np.asarray(result[position[2]], float)) > 0.0):
+        # only a path that leaves the vertical plane needs the third dimension
+        paths.append(render_trajectory(result.time, *(result[n] for n in position),
+                                       dest / "trajectory.png",
+                                       f"{title} - trajectory" if title else "trajectory"))
+    return paths
