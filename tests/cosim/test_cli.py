@@ -127,8 +127,9 @@ def test_validate_calls_validate_paths_lazily(fmu_dir, monkeypatch, capsys):
     seen = []
     fake = types.ModuleType("cosim.validate")
 
-    def validate_paths(paths):
+    def validate_paths(paths, **options):
         seen.extend(paths)
+        assert options == {"strict": False, "as_json": False}
         return 1
 
     fake.validate_paths = validate_paths
@@ -136,6 +137,9 @@ def test_validate_calls_validate_paths_lazily(fmu_dir, monkeypatch, capsys):
     assert cli.main(["validate", "TestGain", "--fmu-dir", str(fmu_dir)]) == 1
     assert seen == [fmu_dir / "TestGain.fmu"]
     seen.clear()
-    fake.validate_paths = lambda paths: seen.extend(paths) or 0
+    fake.validate_paths = lambda paths, **options: seen.extend(paths) or 0
     assert cli.main(["validate", "--fmu-dir", str(fmu_dir)]) == 0
     assert fmu_dir / "TestSource.fmu" in seen
+    fake.validate_paths = lambda paths, **options: seen.append(options) or 0
+    assert cli.main(["validate", "--strict", "--json", "--fmu-dir", str(fmu_dir)]) == 0
+    assert seen[-1] == {"strict": True, "as_json": True}

@@ -16,7 +16,7 @@ import pytest
 from fmpy import read_model_description
 
 from cosim.catalog import CATALOG
-from cosim.validate import CHECKS, CheckOptions, CheckResult, check_fmu, validate_paths
+from cosim.validate import CHECKS, SPECS, CheckOptions, CheckResult, check_fmu, validate_paths
 
 # Few, short steps: the physics FMUs sub-step internally at 1e-4 s.
 OPTIONS = CheckOptions(steps=20, step_size=1e-3, timeout=120.0)
@@ -54,12 +54,13 @@ def _justified_skip(fmu: Path, check: str) -> bool:
     md = read_model_description(str(fmu))
     cs = md.coSimulation
     variables = md.modelVariables
-    if check == "instances":
-        return bool(cs.canBeInstantiatedOnlyOncePerProcess)
+    once = bool(cs.canBeInstantiatedOnlyOncePerProcess)
+    if check in ("instances", "memory"):
+        return once
     if check == "state":
         return not cs.canGetAndSetFMUstate
     if check == "state-new-instance":
-        return not (cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+        return once or not (cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
     if check == "parameters":
         return not any(v.variability == "constant" or (v.causality == "parameter"
                        and v.variability == "fixed") for v in variables)
@@ -85,11 +86,12 @@ def test_fmu_complies(results, fmu_dir: Path, name: str, check: str) -> None:
 def test_validate_paths_prints_table_and_counts(fmu_dir: Path, capsys) -> None:
     problems = validate_paths([fmu_dir / "TestGain.fmu"], options=OPTIONS)
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].split() == ["FMU", "check", "result", "detail"]
-    rows = [line.split(maxsplit=3) for line in lines[2:] if line.startswith("TestGain.fmu")]
+    assert lines[0].split() == ["FMU", "check", "severity", "result", "clause", "detail"]
+    rows = [line.split(maxsplit=4) for line in lines[2:] if line.startswith("TestGain.fmu")]
     assert [r[1] for r in rows] == list(CHECKS)
-    assert problems == sum(r[2] == "fail" for r in rows)
-    assert lines[-1].endswith(f"{problems} problem(s), 0 skipped")
+    assert [r[2] for r in rows] == [SPECS[c].severity for c in CHECKS]
+    assert problems == sum(r[2] == "error" and r[3] == "fail" for r in rows)
+    assert lines[-1].endswith(f"0 skipped; errors counted: {problems} problem(s)")
 
 
 def test_validate_paths_counts_a_missing_fmu(tmp_path: Path, capsys) -> None:
@@ -109,7 +111,7 @@ def test_a_model_exchange_only_fmu_is_one_problem(tmp_path: Path) -> None:
             '<ModelStructure/></fmiModelDescription>'))
     got = {r.check: r for r in check_fmu(fmu, OPTIONS)}
     assert got["interface"].result == "fail" and "co-simulation" in got["interface"].detail
-    assert set(got) == {"validate", "interface"}  # no FMI call was attempted
+    assert set(got) == {"validate", "archive", "interface"}  # no FMI call was attempted
 
 
 # ------------------------------------------- the validator catches non-compliant FMUs
@@ -188,23 +190,27 @@ def bad_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def test_validator_reports_each_defect_of_a_bad_fmu(bad_fmus: dict[str, Path]) -> None:
     got = {r.check: r for r in check_fmu(bad_fmus["BadActor"], OPTIONS)}
-    assert got["validate"].result == "fail"  # pythonfmu alone writes no InitialUnknowns
+    assert got["validate"].counts()  # pythonfmu alone writes no InitialUnknowns
     assert got["sequence"].result == "pass"
-    assert got["instances"].result == "fail" and "differs from a run alone" in \
-        got["instances"].detail
-    assert got["memory"].result == "fail" and "MB" in got["memory"].detail
+    assert got["instances"].counts() and "differs from a run alone" in got["instances"].detail
+    assert got["memory"].counts() and "MB" in got["memory"].detail
     assert got["state"].result == "skipped"  # built without canGetAndSetFMUstate
-    assert got["parameters"].result == "fail" and "changed" in got["parameters"].detail
-    assert got["bad-inputs"].result == "fail"
+    # allowed by FMI 2.0, so advice; a crash of the host on NaN is at least a warning
+    assert got["parameters"].result == "fail" and got["parameters"].severity == "advice"
+    assert "changed" in got["parameters"].detail
+    assert got["bad-inputs"].result == "fail" and got["bad-inputs"].severity == "warning"
     assert "SIGSEGV" in got["bad-inputs"].detail and "u = nan" in got["bad-inputs"].detail
 
 
 def test_a_crash_costs_only_the_check_that_was_running(bad_fmus: dict[str, Path]) -> None:
     got = {r.check: r for r in check_fmu(bad_fmus["CrashOnState"], OPTIONS)}
     for check in ("state", "state-new-instance"):
-        assert got[check].result == "fail" and "SIGSEGV" in got[check].detail, got[check]
+        assert got[check].counts() and "SIGSEGV" in got[check].detail, got[check]
     # checks before and after the crashes in the same child group still report
     assert got["sequence"].result == "pass", got["sequence"]
     assert got["instances"].result == "pass", got["instances"]
     assert got["parameters"].result == "skipped"  # no fixed parameter
-    assert got["bad-inputs"].result == "fail" and "accepted" in got["bad-inputs"].detail
+    # bad-inputs saves the state before each invalid value (to test the recovery from a
+    # discard), so it meets the same crash, and says where
+    assert got["bad-inputs"].result == "fail" and got["bad-inputs"].severity == "warning"
+    assert "SIGSEGV while testing fmi2GetFMUstate before u = nan" in got["bad-inputs"].detail
