@@ -59,6 +59,7 @@ from .report_findings import (
     dqn_test_findings,
     dqn_training_finding,
     eq59_finding,
+    format_value,
     planing_findings,
     shrink_finding,
     summary,
@@ -121,6 +122,8 @@ def run_specs() -> list[RunSpec]:
         RunSpec("depth-dqn-pid", "depth-dqn-pid", "PID pitch (Eq. 60)"),
         RunSpec("cavity-hold-dqn", "cavity-hold-dqn",
                 "beyond the paper: natural-cavity start at 5 m"),
+        RunSpec("turn-dive-adrc", "turn-dive-adrc", "beyond the paper: ADRC pitch and heading"),
+        RunSpec("turn-dive-pid", "turn-dive-pid", "beyond the paper: PID pitch and heading"),
     ]
     for area in ("cavity", "cavitator"):
         tag = "" if area == "cavity" else "--leakage-cavitator"
@@ -574,6 +577,13 @@ def draw_figures(root: Path, outcomes: dict[str, RunOutcome], sweep_csv: Path | 
         "with the paper's literal depth loop and no propulsion model.",
         [_rel(png, root), *_run_pngs(outcomes["depth-dqn-adrc"], root,
                                      ("depth.png", "cavity.png", "planing.png"))])
+
+    series = _results(outcomes, {"turn-dive-adrc": "ADRC", "turn-dive-pid": "PID"})
+    png = figs.turn_dive(fig_dir / "turn_dive.png", series) if series else None
+    add("Beyond the paper: turn", "Dive 0 -> 5 m and a 20 deg turn to port from 3 s, ADRC "
+        "against PID in pitch and heading: heading, depth, vertical rudder, roll, planing "
+        "force, cavity length; the ADRC run's 3-D path.",
+        [_rel(png, root), *_run_pngs(outcomes["turn-dive-adrc"], root, ("trajectory.png",))])
     return entries
 
 
@@ -590,6 +600,33 @@ def findings_table(findings: Sequence[Finding]) -> list[str]:
         lines.append("| " + " | ".join(_cell(x) for x in (
             i, f.figure, f.quantity, f.variant, f.paper, f.value_text, f.criterion, verdict,
             f.note)) + " |")
+    return lines
+
+
+BEYOND_METRICS = (
+    ("cavity_settling_time_s", "cavity settling", "s"),
+    ("cavity_length_max_dev_m", "cavity max dev after settling", "m"),
+    ("depth_settling_time_s", "depth settling", "s"),
+    ("depth_overshoot_m", "depth overshoot", "m"),
+    ("depth_steady_state_error_m", "depth steady error", "m"),
+    ("heading_settling_time_s", "heading settling", "s"),
+    ("heading_overshoot_deg", "heading overshoot", "deg"),
+    ("heading_steady_state_error_deg", "heading steady error", "deg"),
+    ("roll_max_abs_deg", "roll, largest", "deg"),
+    ("planing_force_peak_N", "peak planing force", "N"),
+)
+
+
+def beyond_table(outcomes: Sequence[RunOutcome]) -> list[str]:
+    """The metrics of the runs beyond the paper, one column per run."""
+    metrics = {o.spec.name: o.result.metrics() for o in outcomes if o.result is not None}
+    rows = [(label, unit, key) for key, label, unit in BEYOND_METRICS
+            if any(key in m for m in metrics.values())]
+    lines = ["| metric | " + " | ".join(metrics) + " |",
+             "|---|" + "---|" * len(metrics)]
+    for label, unit, key in rows:
+        cells = [format_value(m.get(key), unit) if key in m else "" for m in metrics.values()]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -657,6 +694,12 @@ def render_markdown(ctx: ReportContext, findings: Sequence[Finding],
         "## Findings", "", *findings_table(findings), "", CRITERIA_TEXT, "",
         "## Runs", "", *runs_table(outcomes, ctx.out), "",
     ]
+    beyond = [o for o in outcomes.values()
+              if o.spec.variant.startswith("beyond the paper") and o.result is not None]
+    if beyond:
+        lines += ["## Beyond the paper", "",
+                  "Runs the paper does not make, reported without a verdict.", "",
+                  *beyond_table(beyond), ""]
     notes = [f"- {o.spec.name}: {n}" for o in outcomes.values() for n in o.notes]
     if notes:
         lines += ["Notes of the system loader:", "", *notes, ""]

@@ -210,6 +210,25 @@ def fig17_depth(path: Path, series: Mapping[str, Result], length_ref: float) -> 
                    "(band: +-10 % of 1.8 m)", panels, series)
 
 
+def turn_dive(path: Path, series: Mapping[str, Result]) -> Path:
+    panels = (
+        PanelSpec("heading", "psi [deg]", (Trace("vehicle.attitude.psi", scale=DEG),
+                                           Trace("guidance.heading_command", "command", DEG,
+                                                 dashed=True, first_only=True))),
+        PanelSpec("depth", "depth, positive down [m]",
+                  (Trace("vehicle.depth"), Trace("depth.depth_ref", "command", dashed=True,
+                                                 first_only=True)), invert_y=True),
+        PanelSpec("vertical rudder", "delta_v [deg]",
+                  (Trace("vehicle.delta_v", scale=DEG, smooth=CHATTER_WINDOW_S),)),
+        PanelSpec("roll angle", "phi [deg]", (Trace("vehicle.attitude.phi", scale=DEG),)),
+        PanelSpec("planing normal force", "F_y [N]", PLANING_FORCE),
+        PanelSpec("cavity length", "L [m]", (Trace("cavity.cavity.length"),),
+                  band=(0.9 * 1.8, 1.1 * 1.8)),
+    )
+    return overlay(path, "Beyond the paper: dive and 20 deg turn, ADRC vs PID (band: +-10 % "
+                   "of 1.8 m)", panels, series)
+
+
 def fig12_training(path: Path, rewards: Sequence[float], paper_value: float = 74.0,
                    window: int = 50) -> Path:
     r = np.asarray(rewards, float)
