@@ -12,7 +12,9 @@ run, docs/performance.md):
   results; (b) the same system in-process and the price of FMI; (d) what one Cavity and
   one Vehicle step cost; (e) peak resident memory;
 - `overhead` (benchmarks/bench_overhead.py): (c) the master's cost per FMU per macro step
-  against bare FMPy calls on a trivial FMU.
+  against bare FMPy calls on a trivial FMU;
+- `ensemble` (benchmarks/bench_ensemble.py, not run by default: minutes): (f) ensemble
+  throughput on 1 and 2 Dask workers and the price of a case against a bare `supercav run`.
 
 The older scripts (`cavity`, `vehicle`, `master`, `dqn_env`) can be named too; they print
 their own tables, which follow the main one. The FMUs come from $SUPERCAV_FMU_DIR, else
@@ -31,7 +33,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-TABLE_SCRIPTS = {"loop": "bench_loop.py", "overhead": "bench_overhead.py"}
+TABLE_SCRIPTS = {"loop": "bench_loop.py", "overhead": "bench_overhead.py",
+                 "ensemble": "bench_ensemble.py"}
 """Benchmarks that report rows of the table (they take --json OUT, --fmu-dir, --quick)."""
 OTHER_SCRIPTS = {"cavity": "bench_cavity.py", "vehicle": "bench_vehicle.py",
                  "master": "bench_master.py", "dqn_env": "bench_dqn_env.py"}
@@ -41,7 +44,7 @@ QUICK_ARGS = {"cavity": ["--repeat", "1", "--calls", "200"],
               "master": ["--steps", "500", "--repeat", "1"],
               "dqn_env": ["--episodes", "1"]}
 DEFAULT = ("loop", "overhead")
-NEEDS_FMU_DIR = {"loop", "overhead", "master"}
+NEEDS_FMU_DIR = {"loop", "overhead", "master", "ensemble"}
 
 
 def benchmarks_dir() -> Path:

@@ -15,6 +15,7 @@ import json
 import math
 import sys
 import time
+import warnings
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,8 @@ class EnsembleRun:
     rows: dict[int, dict[str, Any]]
     summary: dict[str, Any]
     wall_time_s: float
+    compute_wall_time_s: float
+    """from the first case submitted to the last one finished (no cluster start-up)"""
     files: dict[str, Path] = field(default_factory=dict)
 
 
@@ -90,7 +93,9 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     if scheduler:
         return Client(scheduler), None
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                          "distributed.worker.daemon": False}):
+                          "distributed.worker.daemon": False}), warnings.catch_warnings():
+        # another cluster on this machine holds the default HTTP port: any port will do
+        warnings.filterwarnings("ignore", message=".*already in use.*")
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40)
     return Client(cluster), cluster
@@ -148,6 +153,7 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
 
     own_client = client is None
     cluster = None
+    compute_wall = 0.0
     if own_client:
         client, cluster = _client(workers, scheduler)
     try:
@@ -165,7 +171,7 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
                                        f"{task['case_id']}", pure=False)
                 futures[future] = task["case_id"]
             bar = _bar(progress, len(tasks), spec.name)
-            last_save = time.perf_counter()
+            last_save = submitted = time.perf_counter()
             for future in as_completed(futures):
                 case = by_id[futures[future]]
                 try:
@@ -190,6 +196,7 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
                     last_save = time.perf_counter()
             if bar is not None:
                 bar.close()
+            compute_wall = time.perf_counter() - submitted
         n_workers = len(client.scheduler_info().get("workers", {}))
     finally:
         if own_client:
@@ -200,11 +207,13 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
     wall = time.perf_counter() - clock
     summary = res.summarise(spec, rows, {"seed": seed, "workers": n_workers,
                                          "wall_time_s": wall,
+                                         "compute_wall_time_s": compute_wall,
+                                         "cases_run": len(todo),
                                          **pareto_summary(spec, rows)})
     res.write_summary(out / "summary.json", summary)
     files = {"cases": cases_csv, "summary": out / "summary.json"}
     files.update(write_plots(spec, rows, out))
-    return EnsembleRun(out, rows, summary, wall, files)
+    return EnsembleRun(out, rows, summary, wall, compute_wall, files)
 
 
 def pareto_summary(spec: Spec, rows: dict[int, dict[str, Any]]) -> dict[str, Any]:

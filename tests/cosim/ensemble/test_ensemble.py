@@ -15,6 +15,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
+from cosim import cli  # noqa: E402
 from cosim.ensemble import load_spec, run_ensemble  # noqa: E402
 
 from .conftest import write_chain_spec  # noqa: E402
@@ -118,14 +119,18 @@ def test_resume_runs_only_the_missing_cases(tmp_path: Path, fmu_dir: Path) -> No
                      build=False, progress=False, resume=True)
 
 
-def test_failing_cases_are_rows_and_the_ensemble_goes_on(tmp_path: Path,
-                                                         fmu_dir: Path) -> None:
+def test_failing_cases_are_rows_and_the_ensemble_goes_on(
+        tmp_path: Path, fmu_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     extra = ('\n[parameters.step_size]\ntargets = ["source.frequency"]\n'
              'distribution = "choice"\nvalues = [0.5, "not-a-number"]\n')
-    spec = load_spec(write_chain_spec(tmp_path, extra=extra))
-    run = run_ensemble(spec, tmp_path / "out", n_cases=8, workers=1, fmu_dir=fmu_dir,
-                       build=False, progress=False)
-    rows = _rows(run.files["cases"])
+    spec_path = write_chain_spec(tmp_path, extra=extra)
+    status = cli.main(["ensemble", str(spec_path), "--cases", "8", "--workers", "1",
+                       "--fmu-dir", str(fmu_dir), "--no-build", "--quiet", "--out",
+                       str(tmp_path / "out")])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert "chain-mc: 8 cases" in out and "cases.csv" in out
+    rows = _rows(tmp_path / "out" / "cases.csv")
     assert len(rows) == 8
     bad = [r for r in rows if r["step_size"] == "not-a-number"]
     good = [r for r in rows if r["step_size"] != "not-a-number"]
@@ -133,7 +138,8 @@ def test_failing_cases_are_rows_and_the_ensemble_goes_on(tmp_path: Path,
     assert all(r["status"] == "invalid" and "frequency" in r["message"]
                and r["success"] == "false" for r in bad)
     assert all(r["status"] == "ok" for r in good)
-    assert run.summary["statuses"] == {"ok": len(good), "invalid": len(bad)}
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["statuses"] == {"ok": len(good), "invalid": len(bad)}
 
 
 def test_small_ensemble_of_the_depth_scenarios(tmp_path: Path, fmu_dir: Path) -> None:
