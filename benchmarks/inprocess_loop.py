@@ -50,11 +50,13 @@ from fmus.cavity.cavity_fmu import Cavity as CavityFmu  # noqa: E402  (start val
 from fmus.cavity.model import CavityInputs, CavityModel, CavityParams  # noqa: E402
 from fmus.common.errors import ModelValidityError  # noqa: E402
 from fmus.controllers.dqn_policy import DqnPolicy  # noqa: E402
+from fmus.controllers.trim_schedule import SCHEDULE_FILE, scheduled_trim_pitch  # noqa: E402
 from fmus.vehicle.model import VehicleModel  # noqa: E402
 from fmus.vehicle.params import VehicleInputs, VehicleParams  # noqa: E402
 from fmus.vehicle.vehicle_fmu import Vehicle as VehicleFmu  # noqa: E402  (start values only)
 
 POLICY = ROOT / "fmus" / "controllers" / "data" / "dqn_policy.npz"
+SCHEDULE = ROOT / "fmus" / "controllers" / "data" / SCHEDULE_FILE
 CHUNK = 2048  # macro steps per block of precomputed signal values (cosim.master._CHUNK)
 K = len(CavityParams().station_s)
 
@@ -256,6 +258,9 @@ class ControllerStep:
             raise ValueError(f"{slave.__name__}: unknown parameter(s) {sorted(unknown)}")
         # the FMU keeps a Real parameter as a float64, an Integer as an int
         self.kwargs = {kw: type(starts[n])(values[n]) for n, kw in slave.PARAMETERS.items()}
+        if values.get("trim_feedforward"):  # what DepthLoop's FMU reads from its resources
+            self.kwargs["trim_pitch"], _ = scheduled_trim_pitch(
+                SCHEDULE, float(values["speed"]), float(values["trim.cavity_length"]))
         self.inputs = [(kw, _BUS_INPUT[n]) for n, kw in slave.INPUTS.items()]
         output, self.target = _ROLE_OUTPUT[name]
         self.signal = slave.SIGNALS[output]
@@ -299,7 +304,12 @@ class DqnStep:
     def build(self) -> None:
         self.model = DqnPolicy.load(self.path)
         self.interval = 0.0 or self.model.decision_interval  # parameter default 0: the policy's
-        # no decision before the first step: the FMU has no feedthrough at t0 either
+        # the FMU's initial decision (initial_decision, default on): for the cavity at its
+        # reference, from the initial inputs
+        inputs = self.kwargs()
+        ref = inputs["cavity_length_ref"]
+        inputs["cavity_length"] = ref if ref > 0.0 else self.model.length_ref
+        self.model.decide(**inputs)
         self.bus.mass_flow = self.model.mass_flow
 
     def step(self, t: float, dt: float) -> None:

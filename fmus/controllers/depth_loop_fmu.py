@@ -14,7 +14,7 @@ from .controller_slave import ControllerSlave
 from .depth_loop import DepthLoop as DepthController
 from .depth_loop import DepthParams
 from .roles import DEPTH_INPUTS, DEPTH_OUTPUTS
-from .trim_schedule import SCHEDULE_FILE, TrimSchedule
+from .trim_schedule import SCHEDULE_FILE, scheduled_trim_pitch
 
 _D = DepthParams()
 
@@ -65,12 +65,9 @@ class DepthLoop(ControllerSlave):
     def _scheduled_trim(self) -> float:
         if not self.resources:
             raise ModelInputError(f"no resources folder: cannot read {SCHEDULE_FILE}")
-        schedule = TrimSchedule.load(Path(self.resources) / SCHEDULE_FILE)
-        speed, length = float(self.value("speed")), float(self.value("trim.cavity_length"))
-        if not schedule.covers(speed, length):
-            self.log(f"{self.modelName}: speed {speed:g} m/s, cavity length {length:g} m lie "
-                     f"outside the trim schedule ({schedule.speeds[0]:g}-"
-                     f"{schedule.speeds[-1]:g} m/s, {schedule.lengths[0]:g}-"
-                     f"{schedule.lengths[-1]:g} m): its nearest edge is used",
-                     Fmi2Status.warning)
-        return schedule.pitch(speed, length)
+        pitch, warning = scheduled_trim_pitch(Path(self.resources) / SCHEDULE_FILE,
+                                              float(self.value("speed")),
+                                              float(self.value("trim.cavity_length")))
+        if warning:
+            self.log(f"{self.modelName}: {warning}", Fmi2Status.warning)
+        return pitch

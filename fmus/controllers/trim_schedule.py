@@ -50,3 +50,17 @@ class TrimSchedule:
             raise ModelInputError(f"trim schedule asked at speed {speed!r}, length {length!r}")
         along_length = np.array([np.interp(length, self.lengths, row) for row in self.theta])
         return float(np.interp(speed, self.speeds, along_length))
+
+
+def scheduled_trim_pitch(path: Path | str, speed: float, length: float,
+                         ) -> tuple[float, str | None]:
+    """(trim pitch, rad; a warning when (speed, length) lie outside the table, whose
+    nearest edge is then used) from the schedule file at `path`."""
+    schedule = TrimSchedule.load(path)
+    warning = None
+    if not schedule.covers(speed, length):
+        warning = (f"speed {speed:g} m/s, cavity length {length:g} m lie outside the trim "
+                   f"schedule ({schedule.speeds[0]:g}-{schedule.speeds[-1]:g} m/s, "
+                   f"{schedule.lengths[0]:g}-{schedule.lengths[-1]:g} m): its nearest edge "
+                   f"is used")
+    return schedule.pitch(speed, length), warning
