@@ -70,7 +70,8 @@ SPECS: dict[str, CheckSpec] = {
     "sequence": CheckSpec(
         "instantiate, setupExperiment, initialise, doStep loop, reset, identical rerun, "
         "terminate, freeInstance: every call of this allowed sequence succeeds, and after "
-        "fmi2Reset the FMU behaves as a new instance", "2.1.5, 2.1.6, 4.2.2, 4.2.4", "error"),
+        "fmi2Reset the FMU behaves as a new instance (a warning: messages at error level "
+        "while every call returned fmi2OK)", "2.1.5, 2.1.6, 4.2.2, 4.2.4", "error"),
     "instances": CheckSpec(
         "instances in one process are independent (unless "
         "canBeInstantiatedOnlyOncePerProcess)", "2.1.3, 4.3.1", "error"),
@@ -911,11 +912,14 @@ def _check_sequence(hz: _Harness) -> str:
     if (diff := hz.difference(first, second)) is not None:
         raise CheckFailed(f"the run after fmi2Reset differs from the first (section 2.1.6: "
                           f"after fmi2Reset the FMU is as after fmi2Instantiate): {diff}")
+    done = (f"{n} steps of {hz.h:g} s, reset, same again: {len(hz.outputs)} output(s) "
+            f"identical bit for bit at {n + 1} points{hz.run_note()}")
     bad = [text for text in hz.bad_log(s) if not text.startswith("discard")]
-    logged = (f"; {len(bad)} message(s) at error or worse with every call OK, the first: "
-              f"{_first_line(bad[0])}" if bad else "")
-    return (f"{n} steps of {hz.h:g} s, reset, same again: {len(hz.outputs)} output(s) "
-            f"identical bit for bit at {n + 1} points{hz.run_note()}{logged}")
+    if bad:  # allowed (2.1.5: logging is free), but an importer takes them for failures
+        raise CheckFailed(f"{len(bad)} message(s) at error or worse while every call returned "
+                          f"fmi2OK, the first: {_first_line(bad[0])}; {done}",
+                          severity="warning")
+    return done
 
 
 def _perturbation(hz: _Harness) -> tuple[dict[Port, Any], str]:

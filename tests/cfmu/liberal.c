@@ -18,6 +18,9 @@
  * It checks the calling sequence of FMI 2.0 section 4.2.4 and returns fmi2Error on a call
  * in the wrong state (for example fmi2DoStep after a discard without fmi2SetFMUstate).
  *
+ * -DNOISY: every step logs a message at error level and returns fmi2OK (allowed, but
+ * an importer takes it for a failure: a warning of the sequence check).
+ *
  * Compile-time switches that break exactly one rule (each caught by one check):
  *   -DVIOLATE_RESET        fmi2Reset keeps the integrator state          (sequence)
  *   -DVIOLATE_SHARED       the integrator state is shared by instances   (instances)
@@ -399,6 +402,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     }
     X(c) += c->v.k * c->v.u * h;
     c->v.time = t + h;
+#ifdef NOISY
+    say(c, fmi2Error, "logStatusError", "a step like any other (this message is noise)");
+#endif
     return fmi2OK;
 }
 

@@ -60,6 +60,7 @@ def c_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     for switch in VIOLATIONS:
         name = "".join(part.title() for part in switch.split("_"))
         built[switch] = build_c_fmu(out, name, (switch,))
+    built["noisy"] = build_c_fmu(out, "Noisy", ("NOISY",))
     built["no-initial-unknowns"] = build_c_fmu(out, "NoInitialUnknowns",
                                                initial_unknowns=False)
     built["climbing-entry"] = build_c_fmu(out, "ClimbingEntry",
@@ -151,6 +152,16 @@ def test_model_description_and_archive_violations(c_fmus: dict[str, Path]) -> No
         dst.writestr("modelDescription.xml", src.read("modelDescription.xml"))
     got = _by_check(check_fmu(bare, OPTIONS, checks=["archive"]))
     assert got["archive"].counts() and "binaries/linux64/Liberal.so" in got["archive"].detail
+
+
+@needs_cc
+def test_errors_logged_with_status_ok_are_a_warning_that_strict_counts(
+        c_fmus: dict[str, Path]) -> None:
+    got = _by_check(check_fmu(c_fmus["noisy"], OPTIONS, checks=["sequence"]))["sequence"]
+    assert got.result == "fail" and got.severity == "warning", got
+    assert "while every call returned fmi2OK" in got.detail
+    assert "identical bit for bit" in got.detail  # what the check verified still holds
+    assert not got.counts() and got.counts(strict=True)
 
 
 _MINIMAL = '''
