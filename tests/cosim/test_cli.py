@@ -97,7 +97,9 @@ def test_list_shows_every_scenario_on_one_line(tmp_path):
     p = run("list", cwd=tmp_path)
     assert p.returncode == 0
     lines = p.stdout.strip().splitlines()
-    assert len(lines) == 7
+    from cosim.scenarios import scenario_names
+
+    assert len(lines) == len(scenario_names())
     assert any(line.startswith("depth-dqn-adrc ") and "ADRC" in line for line in lines)
 
 

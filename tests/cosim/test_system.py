@@ -398,7 +398,8 @@ def test_invalid_toml(tmp_path, fmu_dir):
 
 # ------------------------------------------------------------------------------ scenarios
 EXPECTED_SCENARIOS = {"uncontrolled", "pitch-adrc-sine", "depth-adrc-constant-cavity",
-                      "depth-fixed-ventilation", "depth-dqn-adrc", "depth-dqn-pid", "dqn-eq59"}
+                      "depth-fixed-ventilation", "depth-dqn-adrc", "depth-dqn-pid", "dqn-eq59",
+                      "cavity-hold-dqn", "turn-dive-adrc", "turn-dive-pid"}
 
 
 def test_the_built_in_scenarios_are_there_with_descriptions():
