@@ -150,6 +150,9 @@ CONTRACT = {
         ("mass_flow", "parameter", "Real", "kg/s", 0.0005)]),
     "SpeedHold.fmu": lambda: role_variables("speed", [
         ("thrust_command", "output", "Real", "N", None)]),
+    "HeadingADRC.fmu": lambda: role_variables("heading"),
+    "HeadingPID.fmu": lambda: role_variables("heading"),
+    "HeadingGuidance.fmu": lambda: role_variables("guidance"),
 }
 
 
