@@ -308,7 +308,7 @@ def _cmd_ensemble(args: argparse.Namespace) -> int:
     lo, hi = s["success_rate_ci95"]
     print(f"{spec.name}: {s['cases']} cases, {s['successes']} succeeded "
           f"({100 * (s['success_rate'] or 0):.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %) "
-          f"in {run.wall_time_s:.0f} s on {s['workers']} workers")
+          f"in {run.wall_time_s:.0f} s on {s['workers']} worker(s)")
     for label, block in s["systems"].items():
         print(f"  {label}: {block['successes']}/{block['cases']} succeeded, statuses "
               f"{block['statuses']}")
