@@ -1,4 +1,4 @@
-"""Steady cavity correlations for a disk cavitator (physics reference sections 2-3).
+"""Steady cavity correlations for a disk cavitator (docs/physics.md §2-3).
 
 Closed-form and scalar: they validate the unsteady slice model and feed its steady
 relations (fmus/cavity/steady.py). Confidence marks follow the reference: H high,

@@ -1,6 +1,6 @@
 """Unsteady ventilated cavity: slices fixed in space (Logvinovich's independent expansion),
 isothermal cavity gas, re-entrant-jet / twin-vortex leakage and axis drift (paper Sec. 2.1,
-physics reference sections 2, 4, 5). See docs/cavity.md.
+docs/physics.md §2, 4, 5). See docs/cavity.md.
 
 One internal step of length dt follows the paper's Steps 2-5:
   2. a slice is born at the cavitator (every `slice_every` steps) with the current speed,

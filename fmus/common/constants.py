@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 RHO_WATER = 1000.0
-"""Water density, kg/m^3 (the physics reference's figures use 1000)."""
+"""Water density, kg/m^3 (the figures of docs/physics.md use 1000)."""
 GRAVITY = 9.81
 """Gravitational acceleration, m/s^2."""
 P_SURFACE = 101000.0
@@ -39,7 +39,7 @@ CAVITY_LENGTH_REF = 1.8
 
 # Cavity model
 ICSEP_A = 2.0
-"""Logvinovich's constant A of k = 4 pi / A^2 (physics reference section 2)."""
+"""Logvinovich's constant A of k = 4 pi / A^2 (docs/physics.md §2)."""
 LEAKAGE_GAMMA = 0.015
 """Re-entrant-jet leakage coefficient gamma (paper: 0.015)."""
 

@@ -4,7 +4,7 @@ Plant seen by the observer: y'' = f + b0 u, with the total disturbance f as a th
 Continuous form (paper): z1' = z2 + beta1 e, z2' = z3 + beta2 e + b0 u, z3' = beta3 e with
 e = y - z1 and the bandwidth parameterisation beta = (3 wo, 3 wo^2, wo^3).
 
-Discrete form (Miklosovic and Gao; see /work/shared/fmi-notes.md): the model is held by a
+Discrete form (Miklosovic and Gao; docs/physics.md §9.2): the model is held by a
 zero-order hold over the step T and the correction uses the newest measurement,
 
     predict:  zp = Ad z + Bd u          Ad = [[1, T, T^2/2], [0, 1, T], [0, 0, 1]]

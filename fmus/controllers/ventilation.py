@@ -5,7 +5,7 @@ ConstantVentilation holds a fixed flow (the paper's Section 5.6 run). PiVentilat
 classical PI on the cavity-length error, optionally added to a steady-state feed-forward
 from the leakage balance, clamped to [0, max_flow] with anti-windup.
 
-Feed-forward (physics reference sections 3-4): the flow that holds a steady cavity of the
+Feed-forward (docs/physics.md §3-4): the flow that holds a steady cavity of the
 reference length. Savchenko's disk law gives the cavitation number sigma_c of that length,
 hence the cavity pressure p_c = p_inf - sigma_c q and the diameter Dc = Dn sqrt(Cx/sigma_c);
 the re-entrant-jet leakage Q = gamma V S (sigma_v/sigma_c - 1) at cavity conditions must be

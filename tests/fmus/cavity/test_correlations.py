@@ -1,4 +1,4 @@
-"""Steady correlations: physics reference section 8, checks 1, 2 and 5, plus the table of
+"""Steady correlations: docs/physics.md §12, checks 1, 2 and 5, plus the table of
 section 3 and the Garabedian link."""
 
 from __future__ import annotations

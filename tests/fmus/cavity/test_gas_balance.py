@@ -1,5 +1,5 @@
 """Cavity gas: mass conservation, leakage laws and regimes, steady ventilation, blow-off,
-self-oscillation (physics reference section 4)."""
+self-oscillation (docs/physics.md §4)."""
 
 from __future__ import annotations
 

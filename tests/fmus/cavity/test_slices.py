@@ -1,4 +1,4 @@
-"""The slice integrator and the natural cavity: physics reference section 8, checks 3 and 4,
+"""The slice integrator and the natural cavity: docs/physics.md §12, checks 3 and 4,
 and the trends of the paper's Fig. 10."""
 
 from __future__ import annotations

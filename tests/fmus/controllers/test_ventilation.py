@@ -16,7 +16,7 @@ from fmus.controllers.ventilation import (
 )
 
 TAU = 0.5
-"""Cavity-length time constant of the surrogate, s (physics reference: ~1.5 s to settle)."""
+"""Cavity-length time constant of the surrogate, s (docs/physics.md §4: ~1.5 s to settle)."""
 L_NATURAL = 1.0
 GAIN = 64.0
 """m per kg/s: 1.8 m at 12.5 g/s, as at 5 m depth and 70 m/s."""
@@ -94,8 +94,8 @@ def test_error_sign() -> None:
 
 @pytest.mark.parametrize("depth, expected", [(0.0, 0.49e-3), (5.0, 12.5e-3), (10.0, 40.6e-3),
                                              (20.0, 145.2e-3)])
-def test_steady_flow_matches_the_physics_reference(depth: float, expected: float) -> None:
-    # Physics reference section 4: 0.5, 12.5, 41 and 145 g/s at 70 m/s for 1.8 m.
+def test_steady_flow_matches_the_documented_values(depth: float, expected: float) -> None:
+    # docs/physics.md §12, check 7: about 0.4-0.5, 12, 41 and 145 g/s at 70 m/s for 1.8 m.
     assert steady_ventilation_flow(depth, 70.0, 1.8) == pytest.approx(expected, rel=0.01)
     # The pi Rn^2 leakage area gives about 24x less.
     ratio = steady_ventilation_flow(depth, 70.0, 1.8) / steady_ventilation_flow(
