@@ -36,3 +36,17 @@ def test_the_fmu_binary_is_the_loader_in_front_of_pythonfmu(tmp_path: Path) -> N
     else:
         assert f"binaries/linux64/TestGain{REAL_SUFFIX}" not in names
     assert oct(path.stat().st_mode & 0o777) == "0o644"
+
+
+def test_without_a_compiler_the_fmu_keeps_pythonfmus_binary(tmp_path: Path,
+                                                            monkeypatch) -> None:
+    import cosim.loader as loader
+
+    monkeypatch.setattr(loader, "unavailable_reason", lambda: "no C compiler found ($CC or cc)")
+    assert loader.compiled_loader() is None
+    path = build_fmu(spec("TestGain"), tmp_path).path
+    with zipfile.ZipFile(path) as archive:
+        names = set(archive.namelist())
+        binary = archive.read("binaries/linux64/TestGain.so")
+    assert f"binaries/linux64/TestGain{REAL_SUFFIX}" not in names
+    assert b"SUPERCAV_LIBPYTHON" not in binary and b"pythonfmu" in binary
