@@ -15,8 +15,10 @@ ambient pressure vary.
 ## Action Space
 
 `Discrete(9)` (`level_mode` "feedforward", default): the mass flow is `FF_LEVELS[a]` times
-the steady-flow feed-forward `steady_ventilation_flow(depth, speed, length_ref)`
-(fmus/controllers/ventilation.py, the flow that holds a steady cavity of the reference).
+the steady-flow feed-forward `steady_ventilation_flow(depth', speed', length_ref)`
+(fmus/controllers/ventilation.py, the flow that holds a steady cavity of the reference),
+taken `feedforward_lead` (1 s) ahead: depth' = depth + lead d(depth)/dt, speed' likewise,
+with the observed rates (`dqn_policy.action_flow`).
 
 | Num | Factor on the feed-forward |
 |-----|----------------------------|
@@ -120,6 +122,9 @@ class EnvConfig:
     sample_scenario)."""
     features: str = "state_rates"
     level_mode: str = "feedforward"
+    feedforward_lead: float = 1.0
+    """s: the feed-forward is the steady flow of the state this far ahead along the
+    observed rates (the gas-fill time constant of the cavity, docs/dqn.md); 0: none."""
     speed_range: tuple[float, float] = (55.0, 85.0)
     depth_range: tuple[float, float] = (0.0, 20.0)
     depth_rate_range: tuple[float, float] = (-2.0, 2.0)
@@ -184,6 +189,7 @@ class CavityLengthEnv(gym.Env):
         self._previous: tuple[float, float, float] | None = None
         self._armed = False
         self._flow = 0.0
+        self._rates = (0.0, 0.0)
 
     # ------------------------------------------------------------------ helpers
     def _sensed(self) -> tuple[float, float, float]:
@@ -195,6 +201,7 @@ class CavityLengthEnv(gym.Env):
         length = measured if length is None else length
         raw = raw_features(self.config.features, depth, speed, length, self._previous,
                            self.config.decision_interval)
+        self._rates = (float(raw[4]), float(raw[5])) if raw.shape[0] == 6 else (0.0, 0.0)
         obs = np.clip((raw - self.obs_offset) / self.obs_scale, -OBS_CLIP, OBS_CLIP)
         return obs.astype(np.float32)
 
@@ -209,8 +216,9 @@ class CavityLengthEnv(gym.Env):
     def flow_of(self, action: int) -> float:
         """Mass flow, kg/s, of `action` in the current state."""
         depth, speed, _ = self._sensed()
+        lead = self.config.feedforward_lead if self.config.features == "state_rates" else 0.0
         return action_flow(self.config.level_mode, float(self.levels[int(action)]), depth,
-                           speed, self.config.length_ref)
+                           speed, self.config.length_ref, lead, *self._rates)
 
     # -------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None,

@@ -1,15 +1,17 @@
 """DQN training of the cavity-length controller, CleanRL style (paper Section 5.4).
 
 Read top to bottom: arguments, Q-network, replay buffer, export, the training loop, the
-greedy test, the plots. Paper defaults: MLP 3-256-256-6 with ReLU, Adam lr 1e-3, replay
-10000, batch 64, 1000 episodes, discount 0.1, soft target update tau = 0.01 every step.
-Choices the paper leaves open (docs/dqn.md): Huber loss and gradient-norm clip 10 as in
+greedy test, the plots. Paper values: MLP with two hidden layers of 256 and ReLU, Adam lr
+1e-3, replay 10000, batch 64, 1000 episodes, soft target update tau = 0.01 every step.
+Ours (docs/dqn.md, each with its measured effect): the "wide" episodes (natural and drawn
+starts, speed and pressure disturbances), 6 observations (state and rates), 9 actions
+scaling the steady-flow feed-forward taken 1 s ahead, double DQN targets, discount 0.8
+(the paper's 0.1 is `--gamma 0.1`); Huber loss and gradient-norm clip 10 as in
 Stable-Baselines3; epsilon decays linearly per episode from 1.0 to 0.05 over the first half
 of the episodes, then stays at 0.05; learning starts after 500 transitions; one gradient
-step per environment step.
+step per environment step. The greedy test runs the paper's test episodes.
 
-    python -m cosim.rl.train_dqn --out runs/dqn --seed 1 \
-        --export fmus/controllers/data/dqn_policy.npz
+    supercav train-dqn --seed 1 --out runs/dqn --export fmus/controllers/data/dqn_policy.npz
 
 Writes to --out: training_curve.csv / .png (paper Fig. 12a), test_rewards.csv / .png
 (Fig. 12b, 20 greedy episodes of the exported numpy policy), dqn_policy.npz.
@@ -53,11 +55,12 @@ class Args:
     scenario: str = "wide"
     features: str = "state_rates"
     level_mode: str = "feedforward"
+    feedforward_lead: float = 1.0
     double: bool = True
     learning_rate: float = 1e-3
     buffer_size: int = 10_000
     batch_size: int = 64
-    gamma: float = 0.1
+    gamma: float = 0.8
     tau: float = 0.01
     start_e: float = 1.0
     end_e: float = 0.05
@@ -95,6 +98,9 @@ def parse_args(argv: list[str] | None) -> Args:
     p.add_argument("--level-mode", choices=("feedforward", "absolute"), default=d.level_mode,
                    help="actions: factors on the steady-flow feed-forward, or the paper's "
                         "absolute levels")
+    p.add_argument("--feedforward-lead", type=float, default=d.feedforward_lead,
+                   help="s: look-ahead of the feed-forward along the observed rates "
+                        "(0: none)")
     p.add_argument("--no-double", dest="double", action="store_false",
                    help="plain DQN targets instead of double DQN")
     p.add_argument("--learning-rate", type=float, default=d.learning_rate)
@@ -200,7 +206,8 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 def export_policy(net: QNetwork, path: Path, *, obs_offset: np.ndarray, obs_scale: np.ndarray,
                   levels: np.ndarray, decision_interval: float, length_ref: float,
                   metadata: dict[str, Any] | None = None, dtype: type = np.float32,
-                  features: str = "state", level_mode: str = "absolute") -> Path:
+                  features: str = "state", level_mode: str = "absolute",
+                  feedforward_lead: float = 0.0) -> Path:
     """Write the Q-network as the torch-free .npz that fmus/controllers/dqn_policy.py reads
     (an nn.Linear is y = x @ W.T + b: W keeps torch's (out, in) layout)."""
     linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
@@ -216,6 +223,7 @@ def export_policy(net: QNetwork, path: Path, *, obs_offset: np.ndarray, obs_scal
                   decision_interval=np.array(float(decision_interval)),
                   length_ref=np.array(float(length_ref)),
                   features=np.array(features), level_mode=np.array(level_mode),
+                  feedforward_lead=np.array(float(feedforward_lead)),
                   metadata=np.array(json.dumps(metadata or {}, default=str)))
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
@@ -308,7 +316,8 @@ def main(argv: list[str] | None = None) -> int:
     env = CavityLengthEnv(EnvConfig(decision_interval=args.decision_interval,
                                     episode_time=args.total_time, cavity_dt=args.cavity_dt,
                                     scenario=args.scenario, features=args.features,
-                                    level_mode=args.level_mode))
+                                    level_mode=args.level_mode,
+                                    feedforward_lead=args.feedforward_lead))
     env.action_space.seed(args.seed)
     n_obs, n_actions = env.observation_space.shape[0], int(env.action_space.n)
     q_network = QNetwork(n_obs, n_actions, args.hidden)
@@ -321,6 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     curve: list[dict[str, Any]] = []
     global_step, updates = 0, 0
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     env_time = 0.0
     bar = tqdm(range(args.episodes), desc="DQN", unit="ep", disable=not args.progress,
                file=sys.stderr)
@@ -378,6 +388,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{time.perf_counter() - t_start:.0f} s")
     bar.close()
     wall = time.perf_counter() - t_start
+    cpu = time.process_time() - cpu_start
 
     out = args.out
     rewards = np.array([row["reward"] for row in curve])
@@ -388,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = env.config
     metadata: dict[str, Any] = {
         "seed": args.seed, "episodes": args.episodes, "env_steps": global_step,
-        "gradient_updates": updates, "train_wall_time_s": wall,
+        "gradient_updates": updates, "train_wall_time_s": wall, "train_cpu_time_s": cpu,
         "env_wall_time_s": env_time, "env_steps_per_s": global_step / max(env_time, 1e-9),
         "final_mean_reward_last50": float(rewards[-50:].mean()) if len(rewards) else None,
         "train_rewards": rewards.round(4).tolist(), "args": asdict(args),
@@ -396,7 +407,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     export_kw = dict(obs_offset=env.obs_offset, obs_scale=env.obs_scale, levels=env.levels,
                      decision_interval=cfg.decision_interval, length_ref=cfg.length_ref,
-                     features=cfg.features, level_mode=cfg.level_mode)
+                     features=cfg.features, level_mode=cfg.level_mode,
+                     feedforward_lead=cfg.feedforward_lead if cfg.features == "state_rates"
+                     else 0.0)
     policy_path = export_policy(q_network, out / "dqn_policy.npz", metadata=metadata,
                                 **export_kw)
 
@@ -423,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
         export_policy(q_network, args.export, metadata=metadata, **export_kw)
 
     print(f"training: {args.episodes} episodes, {global_step} steps, {updates} updates, "
-          f"{wall:.1f} s wall ({env_time:.1f} s in the env, "
+          f"{wall:.1f} s wall, {cpu:.1f} s CPU ({env_time:.1f} s in the env, "
           f"{global_step / max(env_time, 1e-9):.0f} env steps/s)")
     if len(rewards):
         print(f"training reward, mean of the last 50 episodes: {rewards[-50:].mean():.2f}")

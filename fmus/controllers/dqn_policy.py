@@ -13,6 +13,7 @@ The policy file is an `.npz` written by cosim/rl/train_dqn.py `export_policy`:
 | length_ref | () | cavity length the policy was trained to hold, m |
 | features | () | optional text, `FEATURES` key (default "state") |
 | level_mode | () | optional text, "absolute" (default) or "feedforward" |
+| feedforward_lead | () | optional, s (default 0): the feed-forward's look-ahead |
 | metadata | () | JSON text: seed, episodes, rewards, timings (informative only) |
 
 Feature sets (`FEATURES`, raw values before the offset and scale):
@@ -25,7 +26,10 @@ Feature sets (`FEATURES`, raw values before the offset and scale):
 `level_mode` "absolute": action a gives `levels[a]` kg/s. "feedforward": it gives
 `levels[a] * steady_ventilation_flow(depth, speed, cavity_length_ref)`
 (fmus/controllers/ventilation.py, the same feed-forward as the PI rival's): the network
-chooses a correction of the steady flow, not the flow itself.
+chooses a correction of the steady flow, not the flow itself. With `feedforward_lead` T > 0
+the feed-forward is taken at the state T s ahead, `depth + T d(depth)/dt` and `speed + T
+d(speed)/dt` with the rates of the observation (a lead that compensates the lag of the
+cavity's gas content; docs/dqn.md).
 
 The network was trained for one reference length. For another reference the length is
 rescaled by `length_ref / cavity_length_ref`, so that the policy acts on the relative error;
@@ -79,13 +83,26 @@ def raw_features(features: str, depth: float, speed: float, length: float,
     return np.array([depth, speed, length, *rates], dtype=np.float64)
 
 
+LEAD_DEPTH_LIMITS = (-5.0, 30.0)
+"""m: the depth the feed-forward lead predicts is clipped here (a pressure step makes a
+rate of tens of m/s for one decision)."""
+LEAD_SPEED_LIMITS = (45.0, 95.0)
+"""m/s: the same for the predicted speed."""
+
+
 def action_flow(level_mode: str, level: float, depth: float, speed: float,
-                length_ref: float) -> float:
-    """Mass flow, kg/s, of an action's level (see the module table)."""
+                length_ref: float, lead: float = 0.0, depth_rate: float = 0.0,
+                speed_rate: float = 0.0) -> float:
+    """Mass flow, kg/s, of an action's level (see the module table). With a `lead` (s) the
+    feed-forward is the steady flow of the state `lead` s ahead along the current rates,
+    clipped to LEAD_DEPTH_LIMITS and LEAD_SPEED_LIMITS."""
     if level_mode == "absolute":
         return float(level)
     if level_mode != "feedforward":
         raise ModelInputError(f"unknown level_mode {level_mode!r}; known: {LEVEL_MODES}")
+    if lead > 0.0:
+        depth = min(max(depth + lead * depth_rate, LEAD_DEPTH_LIMITS[0]), LEAD_DEPTH_LIMITS[1])
+        speed = min(max(speed + lead * speed_rate, LEAD_SPEED_LIMITS[0]), LEAD_SPEED_LIMITS[1])
     return float(level) * steady_ventilation_flow(depth, speed, length_ref)
 
 
@@ -174,6 +191,7 @@ class DqnPolicy:
     source: str = "<memory>"
     features: str = "state"
     level_mode: str = "absolute"
+    feedforward_lead: float = 0.0
     _action: int = field(default=-1, init=False, repr=False)
     _since: float = field(default=0.0, init=False, repr=False)
     _q_max: float = field(default=0.0, init=False, repr=False)
@@ -192,6 +210,13 @@ class DqnPolicy:
         arrays = _read_npz(path)
         features = _text(path, arrays, "features", "state", FEATURES)
         level_mode = _text(path, arrays, "level_mode", "absolute", LEVEL_MODES)
+        lead = float(arrays["feedforward_lead"]) if "feedforward_lead" in arrays else 0.0
+        if not (math.isfinite(lead) and lead >= 0.0):
+            raise ModelValidityError(f"DQN policy file {path}: feedforward_lead = {lead!r} s "
+                                     "must be finite and >= 0")
+        if lead > 0.0 and features != "state_rates":
+            raise ModelValidityError(f"DQN policy file {path}: feedforward_lead needs the "
+                                     "state_rates features")
         _check_shapes(str(path), arrays, len(FEATURES[features]))
         as_float = {name: arrays[name].astype(np.float64) for name in REQUIRED}
         _check_values(str(path), as_float)
@@ -206,7 +231,8 @@ class DqnPolicy:
                    levels=as_float["levels"],
                    decision_interval=float(as_float["decision_interval"]),
                    length_ref=float(as_float["length_ref"]), metadata=metadata,
-                   source=str(path), features=features, level_mode=level_mode)
+                   source=str(path), features=features, level_mode=level_mode,
+                   feedforward_lead=lead)
 
     @property
     def n_actions(self) -> int:
@@ -236,11 +262,14 @@ class DqnPolicy:
         return h @ w3.T + b3
 
     def flow_of(self, index: int, depth: float, speed: float,
-                cavity_length_ref: float | None = None) -> float:
-        """Mass flow, kg/s, of action `index` in the state (depth, speed)."""
+                cavity_length_ref: float | None = None, depth_rate: float = 0.0,
+                speed_rate: float = 0.0) -> float:
+        """Mass flow, kg/s, of action `index` in the state (depth, speed) with the given
+        rates (used by the feed-forward lead only)."""
         ref = cavity_length_ref if cavity_length_ref and cavity_length_ref > 0.0 \
             else self.length_ref
-        return action_flow(self.level_mode, float(self.levels[index]), depth, speed, ref)
+        return action_flow(self.level_mode, float(self.levels[index]), depth, speed, ref,
+                           self.feedforward_lead, depth_rate, speed_rate)
 
     def act(self, depth: float, speed: float, length: float) -> tuple[int, float]:
         """Greedy (action index, mass flow kg/s) for the raw state, without a previous
@@ -282,10 +311,14 @@ class DqnPolicy:
                                   "is not finite")
         length = self.scaled_length(cavity_length, cavity_length_ref)
         previous = None if self._action < 0 else tuple(self._previous)
-        q = self.q_values(self.normalise(depth, speed, length, previous, self._since))
+        raw = raw_features(self.features, depth, speed, length, previous, self._since)
+        q = self.q_values(np.clip((raw - self.obs_offset) / self.obs_scale, -OBS_CLIP,
+                                  OBS_CLIP))
         self._action = int(np.argmax(q))
         self._q_max = float(q[self._action])
-        self._flow = self.flow_of(self._action, depth, speed, cavity_length_ref)
+        rates = raw[4:6] if raw.shape[0] == 6 else (0.0, 0.0)
+        self._flow = self.flow_of(self._action, depth, speed, cavity_length_ref,
+                                  float(rates[0]), float(rates[1]))
         self._previous = np.array([depth, speed, length])
         self._since = 0.0
         return self._flow
