@@ -129,3 +129,44 @@ def test_bad_subsections(bad: object) -> None:
         VehicleParams(planing_subsections=bad)
     with pytest.raises(ModelInputError, match="planing_integration"):
         VehicleParams(planing_integration="simpson")
+
+
+def _smooth_cavity(k: int, integration: str, lift: float) -> VehicleModel:
+    """A cavity whose radius, offsets and rates are smooth functions of s (curvatures like
+    the real cavity's and more), sampled at k stations; lift moves its centre up by `lift`
+    (0: only the tail wetted, 8 mm; 0.01: the whole afterbody)."""
+    from fmus.vehicle.body import section_centres
+
+    p = VehicleParams(station_s=section_centres(k), initial_velocity=(68.0, 1.5, -0.7),
+                      initial_omega=(0.7, -1.1, 2.3), initial_attitude=(0.2, -0.1, 0.3),
+                      planing_integration=integration)
+    m = VehicleModel(p)
+    m.initialize()
+    s = np.asarray(p.station_s)
+    m.evaluate(VehicleInputs(
+        0.03, -0.02, 0.04,
+        0.062 + 0.02 * (s - 0.3) - 0.035 * (s - 0.3)**2 + 0.004 * np.sin(3 * s),
+        0.3 * np.cos(5 * s), lift + 0.004 + 0.05 * (s - 0.3)**2 + 0.002 * np.sin(4 * s),
+        -0.003 + 0.02 * (s - 0.3)**2, 0.5 * np.sin(s), -0.3 * np.cos(2 * s)))
+    return m
+
+
+@pytest.mark.parametrize("lift", [0.0, 0.01])
+def test_twenty_stations_resolve_a_smooth_cavity(lift: float) -> None:
+    """The interpolation between the 20 stations against the same cavity sampled at 1000:
+    within 0.2 %, and converging (40 stations: within 0.03 %). The midpoint law on 20
+    stations misses a tail wetted less than half a section and is 0.5 % off on the whole
+    afterbody."""
+    ref = _smooth_cavity(1000, "exact", lift)
+    assert ref.wetted_length > 0.005
+    errors = []
+    for k in (20, 40):
+        m = _smooth_cavity(k, "exact", lift)
+        scale = np.abs(ref.planing_force).max()
+        errors.append(np.abs(m.planing_force - ref.planing_force).max() / scale)
+        assert np.abs(m.planing_moment - ref.planing_moment).max() < 2e-3 * np.abs(
+            ref.planing_moment).max()
+    assert errors[0] < 2e-3 and errors[1] < 0.5 * errors[0]
+    sections = _smooth_cavity(20, "sections", lift)
+    off = np.abs(sections.planing_force - ref.planing_force).max() / scale
+    assert off > 2.0 * errors[0]
