@@ -38,7 +38,10 @@ def test_the_vehicle_flies_on_the_propulsions_thrust(run):
 
 
 def test_every_vehicle_scenario_uses_the_propulsion():
-    import tomllib
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there)
+        import tomli as tomllib
 
     for name in ("depth-dqn-adrc", "depth-dqn-pid", "depth-adrc-constant-cavity",
                  "depth-fixed-ventilation", "pitch-adrc-sine", "uncontrolled"):
