@@ -136,6 +136,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         staging = _output_folder(out, args.force)
         try:
             result = simulate(system, progress=progress, spool_dir=staging)
+            if args.plot and not args.quiet and sys.stderr.isatty():
+                # after the progress bar, the plots take seconds: say what is going on
+                print("writing the results and plotting ...", file=sys.stderr, flush=True)
             written = result.write_outputs(staging, plot=args.plot)
             _move_into_place(staging, out)
         finally:
@@ -150,12 +153,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"supercav run: {result.status_line()} (partial results in {out})",
               file=sys.stderr)
         return exit_status_of_signal(result.stop_signal or 2)
+    if not result.ok and system.ends_as_expected(result.status):
+        # the scenario says it ends this way (the paper's uncontrolled divergence)
+        print(f"{result.status_line()}\n  as the scenario expects: {system.expected[1]}")
+        for line in _swap_lines(system):
+            print(line)
+        return 0
     if not result.ok:
         print(f"supercav run: {result.status_line()} (partial results in {out})",
               file=sys.stderr)
+        for line in _swap_lines(system):
+            print(line, file=sys.stderr)
         return 2
     print(result.status_line())
+    for line in _swap_lines(system):
+        print(line)
     return 0
+
+
+def _swap_lines(system: Any) -> list[str]:
+    """What a reader of the summary must know: which components run another FMU."""
+    return [f"  {name}: swapped to {comp.fmu.name} ({comp.fmu})"
+            for name, comp in system.components.items()
+            if comp.label.startswith("--swap")]
 
 
 # ------------------------------------------------------------------------------ list / info

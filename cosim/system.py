@@ -32,7 +32,9 @@ DEFAULT_FMU_DIR = Path("build") / "fmus"
 FMU_DIR_ENV = "SUPERCAV_FMU_DIR"
 
 TOP_LEVEL_KEYS = ("name", "description", "components", "connections", "signals", "record",
-                  "experiment", "algorithm", "metrics")
+                  "experiment", "algorithm", "metrics", "expected")
+OUTCOMES = ("ok", "discard", "error")
+"""How a run may end, for a system file's [expected] outcome."""
 COMPONENT_KEYS = ("fmu", "parameters", "role", "step_multiple", "description")
 ALGORITHMS = {"gauss-seidel": "gauss-seidel", "gauss_seidel": "gauss-seidel",
               "gaussseidel": "gauss-seidel", "gs": "gauss-seidel", "jacobi": "jacobi"}
@@ -109,6 +111,12 @@ class System:
     metric_options: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     fmu_dir: Path = DEFAULT_FMU_DIR
+    expected: tuple[str, str] = ("ok", "")
+    """(outcome, reason): how the system file says the run ends (OUTCOMES), and why"""
+
+    def ends_as_expected(self, status: str) -> bool:
+        """True when a run's status is the outcome the system file announces."""
+        return status.split(" ", 1)[0] == self.expected[0]
 
     @property
     def n_steps(self) -> int:
@@ -153,6 +161,13 @@ class System:
 
 
 # ------------------------------------------------------------------------------ helpers
+def _first_few(items: list[str], shown: int = 4) -> str:
+    """'a, b, c, d and 143 more': a long list summarised for a one-line message."""
+    if len(items) <= shown + 1:
+        return ", ".join(items)
+    return f"{', '.join(items[:shown])} and {len(items) - shown} more"
+
+
 def split_name(name: str) -> tuple[str, str]:
     """"vehicle.attitude.theta" -> ("vehicle", "attitude.theta")."""
     comp, _, var = name.partition(".")
@@ -373,6 +388,7 @@ class _Loader:
         method, order = self._algorithm(algo_raw)
         record, interval = self._record(record_raw, signals, h)
         roles, options = self._metrics(signals)
+        expected = self._expected()
         if self.errors:
             raise SystemFileError(self.errors, self.label, self.missing)
         name = raw.get("name", Path(self.label).stem)
@@ -381,7 +397,19 @@ class _Loader:
             components=self.components, connections=connections, signals=signals,
             record=record, start_time=start, stop_time=stop, step=h,
             output_interval=interval, algorithm=method, order=order, roles=roles,
-            metric_options=options, notes=self.notes, fmu_dir=self.fmu_dir)
+            metric_options=options, notes=self.notes, fmu_dir=self.fmu_dir,
+            expected=expected)
+
+    def _expected(self) -> tuple[str, str]:
+        table = self._table("expected")
+        for key in table:
+            if key not in ("outcome", "reason"):
+                self.err(f"expected.{key}", "unknown field; the fields are outcome, reason")
+        outcome = table.get("outcome", "ok")
+        if outcome not in OUTCOMES:
+            self.err("expected.outcome", f"{outcome!r}: expected one of {', '.join(OUTCOMES)}")
+            outcome = "ok"
+        return str(outcome), " ".join(str(table.get("reason", "")).split())
 
     def _table(self, key: str) -> dict[str, Any]:
         value = self.raw.get(key, {})
@@ -531,8 +559,9 @@ class _Loader:
                 extra = [f"{v.causality} {v.name}" for v in md.modelVariables
                          if v.causality in ("input", "output") and v.name not in old_io]
                 self.err(entry, f"{path.name} does not fit component {comp!r} ({why}): "
-                                f"missing {', '.join(missing)}"
-                                + (f"; extra {', '.join(extra)}" if extra else ""))
+                                f"missing {_first_few(missing)}"
+                                + (f"; it has {_first_few(extra)} instead" if extra else "")
+                                + f" (`supercav info {path}` lists all its variables)")
                 continue
             replacement = Component(name=comp, fmu=path, description=md,
                                     parameters=dict(old.parameters), role=old.role,

@@ -40,7 +40,12 @@ def list_scenarios() -> list[tuple[str, str]]:
         path = scenario_path(name)
         try:
             with open(path, "rb") as handle:
-                description = str(tomllib.load(handle).get("description", ""))
+                raw = tomllib.load(handle)
+            description = str(raw.get("description", ""))
+            expected = raw.get("expected", {})
+            if isinstance(expected, dict) and expected.get("outcome", "ok") != "ok":
+                description += (f" [expected to end in a {expected['outcome']}: "
+                                f"{expected.get('reason', '')}]")
         except (OSError, tomllib.TOMLDecodeError) as err:
             description = f"(unreadable: {err})"
         out.append((name, " ".join(description.split())))

@@ -145,3 +145,31 @@ def test_validate_calls_validate_paths_lazily(fmu_dir, monkeypatch, capsys):
     fake.validate_paths = lambda paths, **options: seen.append(options) or 0
     assert cli.main(["validate", "--strict", "--json", "--fmu-dir", str(fmu_dir)]) == 0
     assert seen[-1] == {"strict": True, "as_json": True}
+
+
+def test_a_run_that_ends_as_its_scenario_expects_says_so(fmu_dir, tmp_path):
+    p = run("list", cwd=tmp_path)
+    line = next(x for x in p.stdout.splitlines() if x.startswith("uncontrolled "))
+    assert "[expected to end in a discard:" in line
+    p = run("run", "uncontrolled", "--fmu-dir", str(fmu_dir), "--quiet",
+            "--out", str(tmp_path / "unc"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "discard at t=" in p.stdout and "as the scenario expects:" in p.stdout
+
+
+def test_a_swapped_component_is_named_in_the_summary(fmu_dir, tmp_path):
+    p = run("run", "depth-dqn-adrc", "--fmu-dir", str(fmu_dir), "--quiet", "--stop-time",
+            "0.05", "--swap", f"pitch={fmu_dir / 'PitchPID.fmu'}",
+            "--out", str(tmp_path / "swapped"), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "pitch: swapped to PitchPID.fmu" in p.stdout
+
+
+def test_a_swap_that_does_not_fit_is_summarised(fmu_dir, tmp_path):
+    p = run("run", "depth-dqn-adrc", "--fmu-dir", str(fmu_dir), "--swap",
+            f"pitch={fmu_dir / 'Cavity.fmu'}", cwd=tmp_path)
+    assert p.returncode == 1
+    message = p.stderr.strip()
+    assert "does not fit component 'pitch'" in message and "more" in message
+    assert "supercav info" in message
+    assert len(message) < 600

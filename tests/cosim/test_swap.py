@@ -31,7 +31,7 @@ def test_swap_names_missing_and_extra_variables(chain, fmu_dir):
     (e,) = info.value.errors
     assert "--swap gain=TestIntegrator.fmu" in e
     assert "TestIntegrator.fmu does not fit component 'gain' (its connections)" in e
-    assert "missing output y" in e and "extra output x" in e
+    assert "missing output y" in e and "it has output x instead" in e
 
 
 def test_swap_drops_parameters_and_records_the_new_fmu_lacks(chain, fmu_dir):

@@ -464,3 +464,22 @@ def test_a_component_swapped_twice_is_an_error(tmp_path, fmu_dir):
     path = write_system(tmp_path, BASE)
     with pytest.raises(SystemFileError, match="--swap gain: given 2 times"):
         load_system(path, fmu_dir=fmu_dir, swaps=["gain=TestGain.fmu", "gain=TestGain.fmu"])
+
+
+def test_an_expected_outcome_must_be_one_of_the_outcomes(tmp_path, contract_dir):
+    path = write_system(tmp_path, """
+        [components.vehicle]
+        fmu = "Vehicle.fmu"
+
+        [experiment]
+        stop_time = 1.0
+        step = 0.001
+
+        [expected]
+        outcome = "crash"
+        why = "no"
+        """)
+    with pytest.raises(SystemFileError) as err:
+        load_system(path, fmu_dir=contract_dir)
+    text = str(err.value)
+    assert "expected.outcome" in text and "expected.why" in text
