@@ -362,8 +362,23 @@ class LogvinovichForm:
 
 
 _GAUSS = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre abscissa on [-1, 1], weights 1
-_GEOMETRY_ROWS = [0, 2, 3]  # radius, offset_y, offset_z among the six station inputs
-_NEWTON_STEPS = 2
+
+
+def _parabola_root(ha: np.ndarray, hm: np.ndarray, hb: np.ndarray) -> np.ndarray:
+    """The root in [0, 1] of the parabola through (0, ha), (1/2, hm), (1, hb), where ha
+    and hb have opposite signs (so exactly one root lies there): C + B t + A t^2 with
+    C = ha, B = 4 hm - 3 ha - hb, A = 2 (ha + hb - 2 hm), by the cancellation-free form of
+    the quadratic formula; where A vanishes, the root of the line."""
+    b = 4.0 * hm - 3.0 * ha - hb
+    a = 2.0 * (ha + hb - 2.0 * hm)
+    disc = np.sqrt(np.maximum(b * b - 4.0 * a * ha, 0.0))
+    q = -0.5 * (b + np.copysign(disc, b))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = ha / q
+        t2 = q / a
+    t = np.where((t1 >= 0.0) & (t1 <= 1.0), t1, t2)
+    linear = ha / (ha - hb)  # the chord's root: a fallback that is always in [0, 1]
+    return np.where((t >= 0.0) & (t <= 1.0), t, linear)
 
 
 class WettedQuadrature:
@@ -377,13 +392,13 @@ class WettedQuadrature:
 
     so that its slopes are the water-plane gradients the force already uses, evaluated where
     the point is. The immersion h(s) = |offset(s)| - (R_cav(s) - R_body(s)) is evaluated at
-    the ends of `n_sub` equal sub-sections of each cell; where it changes sign inside a
-    sub-section the wetted edge is the root of h: the linear estimate from the two ends,
-    refined by two Newton steps on the interpolated geometry (the estimate is within
-    h'' ds^2 / (8 h') of the root, and each step squares that relative error). Two Gauss points
-    then integrate the force over the wetted part of every sub-section. The force per unit
-    length is finite at the wetted edge, so the integral grows continuously from zero as a
-    section starts to wet.
+    the ends and the middle of `n_sub` equal sub-sections of each cell; where it changes
+    sign across a sub-section the wetted edge is the root of the parabola through those
+    three values (exactly one root lies between ends of opposite sign, so the edge moves
+    continuously with the inputs; h is smooth there and the parabola is off by the order of
+    h''' ds_sub^3). Two Gauss points then integrate the force over the wetted part of every
+    sub-section. The force per unit length is finite at the wetted edge, so the integral
+    grows continuously from zero as a section starts to wet.
     """
 
     def __init__(self, s: np.ndarray, lengths: np.ndarray, knots_s: np.ndarray,
@@ -392,18 +407,12 @@ class WettedQuadrature:
         self.knots = (np.asarray(knots_s, dtype=float), np.asarray(knots_r, dtype=float))
         self.rho, self.cg_s, self.n_sub = float(rho), float(cg_s), int(n_sub)
         lengths = np.asarray(lengths, dtype=float)
-        frac = np.arange(self.n_sub + 1) / self.n_sub
-        # sub-section ends as offsets d from the cell's station, (K, n_sub + 1)
-        self.d_edges = lengths[:, None] * (frac[None, :] - 0.5)
-        edges = self.s[:, None] + self.d_edges
-        rb = profile_radius(edges, *self.knots)
-        self.rb_edges = rb
-        # per sub-section (flattened): its ends and the body radius's chord slope across it
-        # (the profile's own slope unless a knot falls inside the sub-section)
-        self.d_lo, self.d_hi = self.d_edges[:, :-1].ravel(), self.d_edges[:, 1:].ravel()
-        self.rb_lo = rb[:, :-1].ravel()
-        self.rb_chord = ((rb[:, 1:] - rb[:, :-1]) / (self.d_edges[:, 1:]
-                                                     - self.d_edges[:, :-1])).ravel()
+        frac = np.arange(2 * self.n_sub + 1) / (2 * self.n_sub)
+        # sub-section ends and middles as offsets d from the cell's station, (K, 2 n_sub + 1)
+        self.d_samples = lengths[:, None] * (frac[None, :] - 0.5)
+        self.rb_samples = profile_radius(self.s[:, None] + self.d_samples, *self.knots)
+        self.d_lo = self.d_samples[:, 0:-1:2].ravel()
+        self.d_hi = self.d_samples[:, 2::2].ravel()
         lo, hi = self.s - lengths / 2.0, self.s + lengths / 2.0
         ks, kr = self.knots
         slope = np.diff(kr) / np.diff(ks)
@@ -418,11 +427,11 @@ class WettedQuadrature:
         (N_TABLE_ROWS, n) with T_RHO_AREA = rho S_b times the point's weight, and the index
         of each point's section; None when nothing is wetted. rows: the six station inputs
         (6, K); d1, d2: their first and second derivatives along s at the stations."""
-        d = self.d_edges
-        g0, g1, g2 = (a[_GEOMETRY_ROWS][:, :, None] for a in (rows, d1, d2))
-        r, oy, oz = g0 + d * (g1 + (0.5 * d) * g2)
-        h = np.hypot(oy, oz) - (r - self.rb_edges)
-        ha, hb = h[:, :-1].ravel(), h[:, 1:].ravel()
+        d = self.d_samples
+        # rows 0..3 (radius, its rate, offset_y, offset_z); the rate's row is not used
+        g = rows[:4, :, None] + d * (d1[:4, :, None] + (0.5 * d) * d2[:4, :, None])
+        h = np.hypot(g[2], g[3]) - (g[0] - self.rb_samples)
+        ha, hm, hb = h[:, 0:-1:2].ravel(), h[:, 1::2].ravel(), h[:, 2::2].ravel()
         wa, wb = ha > 0.0, hb > 0.0
         sel = np.flatnonzero(wa | wb)
         if sel.size == 0:
@@ -433,8 +442,7 @@ class WettedQuadrature:
         edge = np.flatnonzero(wa[sel] != wb[sel])
         if edge.size:
             j = sel[edge]
-            root = self._wetted_edge(g0[:, :, 0], g1[:, :, 0], g2[:, :, 0], cell[edge], j,
-                                     ha[j], hb[j])
+            root = da[edge] + (db[edge] - da[edge]) * _parabola_root(ha[j], hm[j], hb[j])
             lo[edge] = np.where(wa[j], da[edge], root)
             hi[edge] = np.where(wb[j], db[edge], root)
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -443,28 +451,6 @@ class WettedQuadrature:
         cell = np.concatenate([cell, cell])
         return self._table(rows[:, cell], d1[:, cell], d2[:, cell], self.s[cell] + dn, dn,
                            weight, water_plane), cell
-
-    def _wetted_edge(self, g0: np.ndarray, g1: np.ndarray, g2: np.ndarray, cell: np.ndarray,
-                     sub: np.ndarray, ha: np.ndarray, hb: np.ndarray) -> np.ndarray:
-        """The root of h in the sub-sections `sub` (flat indices) where h changes sign, as
-        an offset from the cell's station: the linear estimate, then one Newton step on
-        the interpolated geometry (g0, g1, g2: radius, offset_y, offset_z and their first
-        and second derivatives at the stations, (3, K))."""
-        da, db = self.d_lo[sub], self.d_hi[sub]
-        root = da + (db - da) * (ha / (ha - hb))
-        q0, q1, q2 = g0[:, cell], g1[:, cell], g2[:, cell]
-        rb_lo, rb_slope = self.rb_lo[sub], self.rb_chord[sub]
-        for _ in range(_NEWTON_STEPS):
-            r, oy, oz = q0 + root * (q1 + (0.5 * root) * q2)
-            sr, soy, soz = q1 + root * q2
-            l_bc = np.hypot(oy, oz)
-            h = l_bc - r + (rb_lo + rb_slope * (root - da))
-            dh = (oy * soy + oz * soz) / l_bc - sr + rb_slope
-            # h changes sign across the sub-section, so l_bc > 0 there and dh is finite; a
-            # Newton step that would leave the sub-section keeps the previous estimate
-            step = root - h / dh
-            root = np.where((step >= da) & (step <= db), step, root)
-        return root
 
     def _table(self, q0: np.ndarray, q1: np.ndarray, q2: np.ndarray, s: np.ndarray,
                d: np.ndarray, weight: np.ndarray, water_plane: bool) -> np.ndarray:

@@ -98,7 +98,8 @@ def test_halving_the_resolution_changes_nothing_that_matters() -> None:
         coarse = _curved_case(planing_subsections=n)
         assert coarse.planing_force == pytest.approx(fine.planing_force, rel=1e-5)
         assert coarse.planing_moment == pytest.approx(fine.planing_moment, rel=1e-5)
-        assert coarse.wetted_length == pytest.approx(fine.wetted_length, rel=1e-12)
+        # the wetted edges are roots of parabolas through three samples of h: a few nm
+        assert coarse.wetted_length == pytest.approx(fine.wetted_length, rel=1e-6)
     # the midpoint rule over whole sections is a different, coarser answer
     sections = _curved_case(planing_integration="sections")
     assert abs(sections.planing_force[1] / fine.planing_force[1] - 1) > 0.03
