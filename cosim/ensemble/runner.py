@@ -73,9 +73,13 @@ def prepare_fmus(spec: Spec, fmu_dir: Path, build: bool = True) -> dict[str, Pat
     return paths
 
 
-def spec_identity(spec: Spec, seed: int, n_cases: int) -> dict[str, Any]:
+def spec_identity(spec: Spec, seed: int, n_cases: int,
+                  fmus: dict[str, Path] | None = None) -> dict[str, Any]:
+    """What makes the rows of an ensemble: the spec, the seed and the FMU files."""
     return {"spec": spec.name, "spec_sha256": hashlib.sha256(spec.text.encode()).hexdigest(),
-            "seed": seed, "cases": n_cases}
+            "seed": seed, "cases": n_cases,
+            "fmus_sha256": {name: hashlib.sha256(path.read_bytes()).hexdigest()
+                            for name, path in sorted((fmus or {}).items())}}
 
 
 def _tasks(spec: Spec, cases: list[Case], keep_runs: bool) -> list[dict[str, Any]]:
@@ -130,7 +134,7 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
     cases = make_cases(spec, n_cases, seed, nominal_values(spec, str(folder)))
     by_id = {c.case_id: c for c in cases}
     header = res.columns(spec, cases)
-    identity = spec_identity(spec, seed, n_cases)
+    identity = spec_identity(spec, seed, n_cases, paths)
     cases_csv, id_file = out / "cases.csv", out / "ensemble.json"
     rows: dict[int, dict[str, Any]] = {}
     if out.exists() and any(out.iterdir()):
@@ -143,6 +147,12 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
             if differs:
                 raise ValueError(f"--resume: {out} was run with another "
                                  f"{' and '.join(differs)}")
+            changed = sorted(name for name, digest in before.get("fmus_sha256", {}).items()
+                             if identity["fmus_sha256"].get(name, digest) != digest)
+            if changed:
+                raise ValueError(f"--resume: {', '.join(changed)} differ from the FMUs the "
+                                 f"finished cases in {out} ran with (rebuilt since?): "
+                                 "start a new folder, or bring the old FMUs back")
         if cases_csv.is_file():
             old_header, old_rows = res.read_cases(cases_csv)
             rows = {k: r for k, r in old_rows.items()
@@ -151,9 +161,10 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
     atomic_write_text(id_file, json.dumps(identity, indent=2) + "\n")
     todo = [c for c in cases if c.case_id not in rows]
 
-    own_client = client is None
+    own_client = client is None and bool(todo)
     cluster = None
     compute_wall = 0.0
+    n_workers = 0
     if own_client:
         client, cluster = _client(workers, scheduler)
     try:
@@ -197,7 +208,7 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
             if bar is not None:
                 bar.close()
             compute_wall = time.perf_counter() - submitted
-        n_workers = len(client.scheduler_info().get("workers", {}))
+            n_workers = len(client.scheduler_info().get("workers", {}))
     finally:
         if own_client:
             client.close()

@@ -117,6 +117,17 @@ def test_resume_runs_only_the_missing_cases(tmp_path: Path, fmu_dir: Path) -> No
     with pytest.raises(ValueError, match="another seed"):
         run_ensemble(spec, out, n_cases=5, seed=99, workers=1, fmu_dir=fmu_dir,
                      build=False, progress=False, resume=True)
+    # nothing left to run: the files are rewritten without starting a cluster
+    again = run_ensemble(spec, out, n_cases=5, workers=1, fmu_dir=fmu_dir, build=False,
+                         progress=False, resume=True)
+    assert again.summary["cases_run"] == 0 and _rows(out / "cases.csv") == after
+    # FMUs rebuilt since the finished cases ran: refused
+    identity = json.loads((out / "ensemble.json").read_text())
+    identity["fmus_sha256"]["TestGain.fmu"] = "0" * 64
+    (out / "ensemble.json").write_text(json.dumps(identity))
+    with pytest.raises(ValueError, match="TestGain.fmu differ"):
+        run_ensemble(spec, out, n_cases=6, workers=1, fmu_dir=fmu_dir, build=False,
+                     progress=False, resume=True)
 
 
 def test_failing_cases_are_rows_and_the_ensemble_goes_on(
