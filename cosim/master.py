@@ -141,6 +141,7 @@ class _Plan:
         variables = comp.variables
 
         typed_in: dict[str, list[tuple[int, int]]] = {"Real": [], "Integer": [], "Boolean": []}
+        names_in: dict[str, list[str]] = {"Real": [], "Integer": [], "Boolean": []}
         for v in comp.description.modelVariables:
             if v.causality != "input":
                 continue
@@ -149,7 +150,9 @@ class _Plan:
                 continue
             kind = "Integer" if v.type == "Enumeration" else v.type
             typed_in[kind].append((v.valueReference, layout.slot[driver[1]]))
+            names_in[kind].append(v.name)
         real_in = typed_in["Real"]
+        real_in_names = names_in["Real"]
         self.n_in = len(real_in)
         self.in_vr = (ctypes.c_uint * self.n_in)(*[vr for vr, _ in real_in])
         self.in_np = np.zeros(self.n_in)
@@ -178,6 +181,48 @@ class _Plan:
         self.record_out = self._extra_out(
             [n for n in other_out if f"{name}.{n}" not in sources], variables, name, layout,
             f, buf, index)
+        # a mapped component's conversions (cosim.mapping): only its own set and get pay
+        # for them, through the extra_in / extra_out hooks; the loop is unchanged
+        self.loop_n_in, self.loop_n_out = self.n_in, self.n_out
+        if comp.map is not None:
+            self._convert(comp.map.arrays(real_in_names), comp.map.arrays(real_out), buf, lo)
+
+    def _convert(self, in_maps: Any, out_maps: Any, buf: np.ndarray, lo: int) -> None:
+        handle, index = self.handle, self.index
+        if in_maps is not None and self.n_in:
+            gains, offsets = (np.array(x) for x in in_maps)
+            # FMU value = (role value - offset) / gain
+            scale, shift = 1.0 / gains, -offsets / gains
+            take, src, in_np, in_c = buf.take, self.src, self.in_np, self.in_c
+            set_real, in_vr, n_in, extra = self.set_real, self.in_vr, self.n_in, self.extra_in
+            multiply, add = np.multiply, np.add
+
+            def extra_in(k: int) -> None:
+                take(src, None, in_np, "clip")
+                multiply(in_np, scale, in_np)
+                add(in_np, shift, in_np)
+                status = set_real(handle, in_vr, n_in, in_c)
+                if status > 1:
+                    raise _StepFailure(index, "fmi2SetReal", status, k)
+                if extra is not None:
+                    extra(k)
+            self.extra_in, self.loop_n_in = extra_in, 0
+        if out_maps is not None and self.n_out:
+            gains, offsets = (np.array(x) for x in out_maps)
+            view = buf[lo:lo + self.n_out]
+            get_real, out_vr, n_out, out_c = self.get_real, self.out_vr, self.n_out, self.out_c
+            extra_o = self.extra_out
+            multiply, add = np.multiply, np.add
+
+            def extra_out(k: int) -> None:
+                status = get_real(handle, out_vr, n_out, out_c)
+                if status > 1:
+                    raise _StepFailure(index, "fmi2GetReal", status, k)
+                multiply(view, gains, view)
+                add(view, offsets, view)
+                if extra_o is not None:
+                    extra_o(k)
+            self.extra_out, self.loop_n_out = extra_out, 0
 
     def _extra_in(self, typed_in: dict[str, list[tuple[int, int]]], f: dict[str, Any],
                   buf: np.ndarray, index: int) -> Any:
@@ -236,11 +281,11 @@ class _Plan:
 
     def row(self) -> tuple:
         return (self.index, self.every, self.dt, self.handle, self.set_real, self.do_step,
-                self.get_real, self.src, self.in_np, self.in_vr, self.n_in, self.in_c,
-                self.out_vr, self.n_out, self.out_c, self.extra_in, self.extra_out)
+                self.get_real, self.src, self.in_np, self.in_vr, self.loop_n_in, self.in_c,
+                self.out_vr, self.loop_n_out, self.out_c, self.extra_in, self.extra_out)
 
     def read_outputs(self, k: int) -> None:
-        if self.n_out:
+        if self.loop_n_out:
             status = self.get_real(self.handle, self.out_vr, self.n_out, self.out_c)
             if status > 1:
                 raise _StepFailure(self.index, "fmi2GetReal", status, k)
@@ -588,6 +633,13 @@ def _progress_bar(enabled: bool, total: int, name: str) -> Any:
                 leave=False)
 
 
+def _fmu_values(comp: Any, values: dict[str, Any]) -> dict[str, Any]:
+    """Values by role name -> by the FMU's own names, in its units (a mapped component)."""
+    if comp.map is None:
+        return values
+    return dict(comp.map.to_fmu(name, value) for name, value in values.items())
+
+
 INIT_SWEEPS = 8
 """Most Gauss-Seidel sweeps over the components in initialisation mode."""
 
@@ -633,7 +685,7 @@ def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
             slave.fmu.setupExperiment(startTime=start, stopTime=system.stop_time)
             slave.fmu.enterInitializationMode()
             if values:
-                slave.set(values)
+                slave.set(_fmu_values(comp, values))
         except FMICallException as err:
             return failed(name, err)
         if (failure := failed(name)) is not None:
@@ -655,8 +707,9 @@ def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
         for plan in plans:
             name = plan.name
             try:
-                slaves[name].set({var: _as_type(kind, buf[layout.slot[source]])
-                                  for var, kind, source in inputs[name]})
+                slaves[name].set(_fmu_values(system.components[name], {
+                    var: _as_type(kind, buf[layout.slot[source]])
+                    for var, kind, source in inputs[name]}))
                 plan.read_outputs(0)
             except (FMICallException, _StepFailure) as err:
                 return failed(name, err)

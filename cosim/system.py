@@ -21,6 +21,16 @@ from typing import Any
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+from .mapping import (
+    MAP_KEYS,
+    ComponentMap,
+    MappingError,
+    build_map,
+    fit_report,
+    mapped_description,
+)
+from .mapping import parse_entry as parse_map_entry
+from .mapping import parse_option as parse_map_option
 from .signals import Signal, parse_signal
 
 if sys.version_info >= (3, 11):
@@ -35,7 +45,7 @@ TOP_LEVEL_KEYS = ("name", "description", "components", "connections", "signals",
                   "experiment", "algorithm", "metrics", "expected")
 OUTCOMES = ("ok", "discard", "error")
 """How a run may end, for a system file's [expected] outcome."""
-COMPONENT_KEYS = ("fmu", "parameters", "role", "step_multiple", "description")
+COMPONENT_KEYS = ("fmu", "parameters", "role", "step_multiple", "description", "map")
 ALGORITHMS = {"gauss-seidel": "gauss-seidel", "gauss_seidel": "gauss-seidel",
               "gaussseidel": "gauss-seidel", "gs": "gauss-seidel", "jacobi": "jacobi"}
 _COMPONENT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
@@ -74,8 +84,14 @@ class Component:
     role: str | None = None
     step_multiple: int = 1
     label: str = ""
+    map: ComponentMap | None = None
+    """the role variables played by FMU variables of other names or units (cosim.mapping);
+    `description` then shows the role's names and units, `fmu_description` the FMU's own"""
+    fmu_description: ModelDescription | None = None
 
     def __post_init__(self) -> None:
+        if self.fmu_description is None:
+            self.fmu_description = self.description
         self.variables: dict[str, ScalarVariable] = {
             v.name: v for v in self.description.modelVariables}
 
@@ -307,12 +323,15 @@ def load_system(source: str | Path | dict[str, Any], *, fmu_dir: str | Path | No
                 swaps: dict[str, str | Path] | list[str] | None = None,
                 stop_time: float | None = None, step: float | None = None,
                 output_interval: float | None = None,
-                algorithm: str | None = None) -> System:
+                algorithm: str | None = None,
+                maps: dict[str, dict[str, Any]] | list[str] | None = None) -> System:
     """Read and check a system file, a scenario name, or an already parsed dict.
 
     `overrides` ({"comp.var": value} or ["comp.var=value"]) set parameters, input start
     values or signal fields; `swaps` ({"comp": "FILE.fmu"} or ["comp=FILE.fmu"]) replace a
-    component's FMU by one with the same interface. Raises `SystemFileError` listing every
+    component's FMU by one with the same interface, or with another one paired to it by
+    `maps` ({"comp": {"role_var": "fmu_var" or {var=, unit=, gain=, offset=, sign=}}} or
+    ["comp.role_var=fmu_var:deg"], docs/master.md). Raises `SystemFileError` listing every
     problem.
     """
     if isinstance(source, dict):
@@ -330,7 +349,21 @@ def load_system(source: str | Path | dict[str, Any], *, fmu_dir: str | Path | No
             raise SystemFileError([f"--swap {comp}: given {sum(c == comp for c, _ in pairs)} "
                                    "times; a component takes one FMU" for comp in repeated],
                                   "<command line>")
+    if isinstance(maps, list):
+        parsed: dict[str, dict[str, Any]] = {}
+        problems = []
+        for text in maps:
+            try:
+                comp, role, spec = parse_map_option(text)
+            except MappingError as err:
+                problems.append(str(err))
+                continue
+            parsed.setdefault(comp, {})[role] = spec
+        if problems:
+            raise SystemFileError(problems, "<command line>")
+        maps = parsed
     loader = _Loader(label, raw, Path(fmu_dir) if fmu_dir else default_fmu_dir())
+    loader.cli_maps = dict(maps or {})
     system = loader.load(overrides or {}, swaps or {}, stop_time, step, output_interval,
                          algorithm)
     system.path = path
@@ -348,6 +381,8 @@ class _Loader:
         self.broken: set[str] = set()  # components whose FMU could not be read
         self.origin: dict[str, str] = {}  # "comp.var" -> the --set entry that gave it
         self.missing: list[Path] = []
+        self.cli_maps: dict[str, dict[str, Any]] = {}  # comp -> role var -> map entry
+        self.file_maps: dict[str, dict[str, Any]] = {}  # the same from [components.X.map]
 
     def err(self, entry: str, message: str) -> None:
         self.errors.append(f"{self.label}: {entry}: {message}")
@@ -376,6 +411,7 @@ class _Loader:
         signals_raw = {k: (dict(v) if isinstance(v, dict) else v)
                        for k, v in self._table("signals").items()}
         self._components(experiment)
+        self._maps(swaps)
         self._overrides(overrides, signals_raw)
         if swaps:
             self._swaps(swaps, signals_raw, record_raw)
@@ -485,6 +521,8 @@ class _Loader:
                 self.err(f"{entry}.step_multiple", f"must be a positive integer, got "
                                                    f"{multiple!r}")
                 multiple = 1
+            if "map" in spec:
+                self.file_maps[name] = self._map_entries(f"{entry}.map", spec["map"])
             if md is None:
                 self.broken.add(name)
                 continue
@@ -512,6 +550,90 @@ class _Loader:
                 names = list(self.components) + list(signals_raw)
                 self.err(entry, f"no component or signal named {comp!r}{_suggest(comp, names)}")
 
+    # ---------------------------------------------------------------------------- maps
+    def _map_entries(self, entry: str, table: Any) -> dict[str, Any]:
+        if not isinstance(table, dict):
+            self.err(entry, "must be a table role_variable = { var = \"...\", unit = ..., "
+                            "gain = ..., offset = ... }")
+            return {}
+        out: dict[str, Any] = {}
+        pending = list(table.items())
+        while pending:
+            role, spec = pending.pop(0)
+            if isinstance(spec, dict) and spec and not (set(spec) & set(MAP_KEYS)):
+                # an unquoted dotted role name (cavity.length = ...) nests: undo that
+                pending += [(f"{role}.{k}", v) for k, v in spec.items()]
+                continue
+            try:
+                out[role] = parse_map_entry(f"{entry}.{role}", role, spec)
+            except MappingError as err:
+                self.err(entry, str(err))
+        return out
+
+    def _entries_for(self, comp: str, swapped: bool) -> dict[str, Any]:
+        """The map a component's FMU gets: the file's (not for a swapped FMU, which the
+        file's map was not written for) overlaid with the command line's."""
+        file_map = {} if swapped else self.file_maps.get(comp, {})
+        return {**file_map, **self.cli_maps.get(comp, {})}
+
+    def _maps(self, swaps: dict[str, Any]) -> None:
+        for comp in self.cli_maps:
+            if not self._known(comp):
+                self.err(f"--map {comp}.*", f"no component named {comp!r}"
+                                            f"{_suggest(comp, list(self.components))}")
+        for comp in list(self.components):
+            if comp in swaps:
+                if self.file_maps.get(comp):
+                    self.notes.append(f"components.{comp}.map: not applied to the FMU "
+                                      f"swapped in by --swap {comp} (give its map with --map)")
+                continue
+            entries = self._entries_for(comp, swapped=False)
+            if not entries:
+                continue
+            old = self.components[comp]
+            mapped = self._mapped(old.label, old.description, entries, old.role, None)
+            if mapped is not None:
+                self.components[comp] = replace(old, description=mapped[0], map=mapped[1],
+                                                fmu_description=old.description)
+
+    def _role_units(self, role: str | None, like: ModelDescription | None) -> dict[str, str]:
+        """The unit of every role variable: the role's table, else the FMU the component
+        had before a swap (its names are what the system uses)."""
+        if role is not None:
+            from fmus.controllers.roles import ROLES
+
+            if role in ROLES:
+                inputs, outputs = ROLES[role]
+                units = {}
+                for v in (*inputs, *outputs):
+                    for n in v.names():
+                        units[n] = "" if v.unit in ("1", "") else v.unit
+                return units
+        if like is not None:
+            return {v.name: variable_unit(v) for v in like.modelVariables
+                    if v.causality in ("input", "output")}
+        return {}
+
+    def _role_variables(self, role: str | None, like: ModelDescription | None,
+                        need: tuple[set[str], set[str]]) -> list[tuple[str, str, str]]:
+        units = self._role_units(role, like)
+        need_in, need_out = need
+        return ([(n, "input", units.get(n, "")) for n in sorted(need_in)]
+                + [(n, "output", units.get(n, "")) for n in sorted(need_out)])
+
+    def _mapped(self, entry: str, md: ModelDescription, entries: dict[str, Any],
+                role: str | None, like: ModelDescription | None
+                ) -> tuple[ModelDescription, ComponentMap] | None:
+        """The FMU's description with the map applied, and the map; None (reported) when
+        the map does not fit the FMU."""
+        units = self._role_units(role, like)
+        cmap, problems = build_map(entries, md, units, like, label=f"{entry}.map")
+        for p in problems:
+            self.errors.append(f"{self.label}: {p}")
+        if problems:
+            return None
+        return mapped_description(md, cmap, units), cmap
+
     # --------------------------------------------------------------------------- swaps
     def _swaps(self, swaps: dict[str, str | Path], signals_raw: dict[str, Any],
                record_raw: dict[str, Any]) -> None:
@@ -535,6 +657,14 @@ class _Loader:
             md = self._open_description(entry, path)
             if md is None:
                 continue
+            fmu_md = md
+            entries = self._entries_for(comp, swapped=True)
+            cmap = None
+            if entries:
+                mapped = self._mapped(entry, md, entries, old.role, old.fmu_description)
+                if mapped is None:
+                    continue
+                md, cmap = mapped
             new_in = {v.name for v in md.modelVariables if v.causality == "input"}
             new_out = {v.name for v in md.modelVariables if v.causality == "output"}
             if old.role:
@@ -558,14 +688,21 @@ class _Loader:
                 old_io = set(old.names("input", "output"))
                 extra = [f"{v.causality} {v.name}" for v in md.modelVariables
                          if v.causality in ("input", "output") and v.name not in old_io]
+                report = fit_report(comp, old.role or "its connections",
+                                    self._role_variables(old.role, old.fmu_description,
+                                                         (need_in, need_out)),
+                                    md, path.name)
                 self.err(entry, f"{path.name} does not fit component {comp!r} ({why}): "
                                 f"missing {_first_few(missing)}"
                                 + (f"; it has {_first_few(extra)} instead" if extra else "")
-                                + f" (`supercav info {path}` lists all its variables)")
+                                + f" (`supercav info {path}` lists all its variables); pair "
+                                f"them with a map (--map {comp}.ROLE_VAR=FMU_VAR[:unit], or "
+                                "in the system file):\n" + report)
                 continue
             replacement = Component(name=comp, fmu=path, description=md,
                                     parameters=dict(old.parameters), role=old.role,
-                                    step_multiple=old.step_multiple, label=entry)
+                                    step_multiple=old.step_multiple, label=entry, map=cmap,
+                                    fmu_description=fmu_md)
             for name in list(replacement.parameters):
                 if name not in replacement.variables:
                     del replacement.parameters[name]
@@ -865,8 +1002,11 @@ class _Loader:
             missing = [f"input {n}" for n in sorted(need_in - have_in)]
             missing += [f"output {n}" for n in sorted(need_out - have_out)]
             if missing:
+                report = fit_report(comp.name, comp.role, self._role_variables(
+                    comp.role, None, (need_in, need_out)), comp.description, comp.fmu.name)
                 self.err(entry, f"{comp.fmu.name} lacks the {comp.role} interface: "
-                                f"missing {', '.join(missing)}")
+                                f"missing {', '.join(missing)}; pair its variables with a "
+                                f"map ([components.{comp.name}.map]):\n" + report)
 
     # ---------------------------------------------------------------------- experiment
     def _experiment(self, table: dict[str, Any]) -> tuple[float, float, float]:
