@@ -25,6 +25,8 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from .pool import InstancePool
 
 _STATE: dict[str, Any] = {}
+LATE_FROM_S = 1.0
+"""Start of the window of planing_force_peak_after_1s_N, s after the start."""
 
 
 class FmuShipment(WorkerPlugin):
@@ -86,6 +88,9 @@ def extra_metrics(result: Any, wanted: list[str] | tuple[str, ...] = ()) -> dict
 
     depth_mean_abs_error_m: mean |depth command - depth| over the whole run, the depth
     tracking error of the Pareto study (it weighs the transient and the steady state);
+    planing_force_peak_after_1s_N: the peak planing force from 1 s after the start on (the
+    first impact of the tail, as the run starts in a fresh cavity, excluded: the report's
+    row for Fig. 17d does the same);
     STAT(variable) for each such name in `wanted`, STAT one of SIGNAL_STATISTICS.
     """
     out: dict[str, Any] = {}
@@ -96,6 +101,13 @@ def extra_metrics(result: Any, wanted: list[str] | tuple[str, ...] = ()) -> dict
             x = result.values.get(variable)
             value = float(SIGNAL_STATISTICS[stat](x)) if x is not None and x.size else None
             out[name] = value if value is not None and math.isfinite(value) else None
+    force = result.roles.get("planing_force")
+    names = [force] if isinstance(force, str) else list(force or [])
+    if names and all(n in result.values for n in names) and result.time.size:
+        late = result.time >= result.time[0] + LATE_FROM_S
+        if late.any():
+            norm = np.sqrt(sum(result.values[n][late] ** 2 for n in names))
+            out["planing_force_peak_after_1s_N"] = float(np.max(norm))
     depth, ref = result.roles.get("depth"), result.roles.get("depth_ref")
     if isinstance(depth, str) and depth in result.values and result.time.size:
         y = result.values[depth]
