@@ -69,7 +69,8 @@ def _load(args: argparse.Namespace, **extra: Any) -> Any:
 
     def load() -> Any:
         return load_system(args.system, fmu_dir=_fmu_dir(args), overrides=args.set or None,
-                           swaps=args.swap or None, **extra)
+                           swaps=args.swap or None, maps=getattr(args, "map", None) or None,
+                           **extra)
 
     try:
         system = load()
@@ -174,6 +175,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _swap_lines(system: Any) -> list[str]:
     """What a reader of the summary must know: which components run another FMU."""
     return [f"  {name}: swapped to {comp.fmu.name} ({comp.fmu})"
+            + (f", mapped: {', '.join(f'{m.role}={m.var}' for m in comp.map.maps.values())}"
+               if comp.map is not None and comp.map.maps else "")
             for name, comp in system.components.items()
             if comp.label.startswith("--swap")]
 
@@ -400,6 +403,11 @@ def _system_options(p: argparse.ArgumentParser) -> None:
                         "(SIGNAL.FIELD=VALUE); repeatable")
     p.add_argument("--swap", action="append", metavar="COMP=FILE.fmu", default=[],
                    help="replace a component's FMU by one with the same interface; repeatable")
+    p.add_argument("--map", action="append", metavar="COMP.ROLE_VAR=FMU_VAR[:UNIT]",
+                   default=[],
+                   help="a role variable of COMP played by the FMU's FMU_VAR, in UNIT (deg, mm, "
+                        "g/s, ...; default: its declared unit), with :gain=G, :offset=O or "
+                        ":sign=-1 (role = gain * FMU + offset); repeatable (docs/master.md)")
     p.add_argument("--fmu-dir", help="folder of the FMUs named in the system file (default "
                                      "$SUPERCAV_FMU_DIR or build/fmus)")
     p.add_argument("--no-build", action="store_true",
@@ -575,7 +583,9 @@ def main(argv: list[str] | None = None) -> int:
             message: Any = err.one_line()
         else:
             message = err.args[0] if isinstance(err, KeyError) and err.args else err
-        text = " ".join(str(message).split())
+        # a problem's own detail lines (the table of a role check) keep their layout
+        first, *detail = str(message).split("\n")
+        text = " ".join(first.split()) + "".join("\n" + line.rstrip() for line in detail)
         print(f"supercav {args.command}: {text}", file=sys.stderr)
         return 1
 

@@ -15,6 +15,10 @@ What SSP 1.0 holds and what it cannot:
   describe them: an input driven by a signal is left unconnected and gets the signal's
   value at the start time as its start value (a parameter binding), with a warning. A
   tool running the SSP therefore sees constant commands;
+- a mapped component (cosim.mapping) is exported with its FMU's own names and units: each
+  connection to or from a mapped variable carries the conversion as an
+  ssc:LinearTransformation (end = factor * start + offset), and the start values that
+  stand in for signals are converted, so another tool moves the same values;
 - the communication step, the algorithm, the order and the step multiples have no SSP 1.0
   element either: they are kept in an annotation (type "org.supercav.cosim") that other
   tools ignore (libcosim and ecos step every FMU at once from the previous step's values,
@@ -143,9 +147,28 @@ def export_ssp(system: System, out_path: str | Path, parameters: str = "inline")
             "source": sources[comp.fmu.resolve()]})
         connectors = ET.SubElement(el, _q("ssd", "Connectors"))
         values: list[tuple[str, str, Any, str]] = []
+        own = {v.valueReference: v for v in comp.fmu_description.modelVariables}
         for v in comp.description.modelVariables:
             full = f"{name}.{v.name}"
             unit = variable_unit(v)
+            if comp.map is not None and v.name in comp.map.maps:
+                # the FMU's own name and unit; the value converted into them
+                fmu_var = comp.map.maps[v.name].var
+                unit = variable_unit(own.get(v.valueReference, v))
+                if v.causality == "input" and full in signal_of:
+                    values.append((fmu_var, v.type, _coerce(v.type, comp.map.to_fmu(
+                        v.name, signal_of[full].value_at(system.start_time))[1]), unit))
+                elif v.name in comp.parameters:
+                    values.append((fmu_var, v.type, comp.map.to_fmu(
+                        v.name, comp.parameters[v.name])[1], unit))
+                if v.causality == "output" or full in connected:
+                    c = ET.SubElement(connectors, _q("ssd", "Connector"),
+                                      {"name": fmu_var, "kind": v.causality})
+                    _type_element(c, "ssc", v.type, unit)
+                    for u in comp.fmu_description.unitDefinitions:
+                        if u.name == unit:
+                            units_used.setdefault(unit, u.baseUnit)
+                continue
             kind: str | None = None
             # every output, but only connected inputs: a tool may set an unconnected
             # input connector (FMPy's simulate_ssp sets them to 0), which would override
@@ -187,9 +210,16 @@ def export_ssp(system: System, out_path: str | Path, parameters: str = "inline")
         conns = ET.SubElement(sys_el, _q("ssd", "Connections"))
         for c in system.connections:
             (sc, sv), (tc, tv) = split_name(c.source), split_name(c.target)
-            ET.SubElement(conns, _q("ssd", "Connection"), {
+            (sv, sg, so), (tv, tg, to) = (_fmu_side(system, sc, sv),
+                                          _fmu_side(system, tc, tv))
+            conn = ET.SubElement(conns, _q("ssd", "Connection"), {
                 "startElement": sc, "startConnector": sv, "endElement": tc,
                 "endConnector": tv})
+            # role value = g * FMU value + o on each side: end = factor * start + offset
+            factor, offset = sg / tg, (so - to) / tg
+            if factor != 1.0 or offset != 0.0:
+                ET.SubElement(conn, _q("ssc", "LinearTransformation"), {
+                    "factor": repr(factor), "offset": repr(offset)})
 
     if units_used:
         units = ET.SubElement(root, _q("ssd", "Units"))
@@ -226,6 +256,13 @@ def export_ssp(system: System, out_path: str | Path, parameters: str = "inline")
 
     atomic_write(out_path, write, binary=True)
     return warnings
+
+
+def _fmu_side(system: System, comp: str, var: str) -> tuple[str, float, float]:
+    """(the FMU's own name, gain, offset) of a connection end: role = gain * FMU + offset."""
+    cmap = system.components[comp].map
+    m = cmap.maps.get(var) if cmap is not None else None
+    return (var, 1.0, 0.0) if m is None else (m.var, m.gain, m.offset)
 
 
 def _coerce(kind: str, value: float) -> Any:

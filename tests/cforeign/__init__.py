@@ -1,0 +1,94 @@
+"""Controller FMUs this project did not generate: hand-written C against the FMI headers
+FMPy ships, with their own names, units and sign conventions (for variable maps).
+
+`build_pitch2(dest, units=True)` compiles pitch2.c with `cc` and zips it as
+dest/ForeignPitch.fmu (FMI 2.0); `build_pitch3(dest)` compiles pitch3.c as
+dest/ForeignPitch3.fmu (FMI 3.0). The compiler and headers come from tests/cfmu; tests skip
+where `compiler()` is None.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import zipfile
+from pathlib import Path
+
+from tests.cfmu import compiler, headers
+
+HERE = Path(__file__).resolve().parent
+DEG = 180.0 / math.pi
+PARAMETERS = (("Kp", 4, "1", 0.35), ("Ki", 5, "1/s", 0.275), ("Kd", 6, "s", 0.0),
+              ("rudder_max", 7, "deg", 0.35 * DEG), ("rudder_rate", 8, "deg/s", 20.0 * DEG))
+"""(name, value reference, unit, start): the law of PitchPID, in degrees"""
+
+
+def _compile(dest: Path, name: str, source: str, xml: str, fmi3: bool = False) -> Path:
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler for linux64")
+    build = dest / f"{name}_build"
+    build.mkdir(parents=True, exist_ok=True)
+    library = build / f"{name}.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror",
+                    f"-I{headers()}", f"-I{HERE}", "-o", str(library), str(HERE / source),
+                    "-lm"], check=True, capture_output=True, text=True)
+    fmu = dest / f"{name}.fmu"
+    platform_dir = "x86_64-linux" if fmi3 else "linux64"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("modelDescription.xml", xml)
+        archive.write(library, f"binaries/{platform_dir}/{name}.so")
+    return fmu
+
+
+def pitch2_description(name: str = "ForeignPitch", units: bool = True) -> str:
+    def unit(u: str) -> str:
+        return f' unit="{u}"' if units and u != "1" else ""
+
+    definitions = ("""
+  <UnitDefinitions>
+    <Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit>
+    <Unit name="deg/s"><BaseUnit rad="1" s="-1" factor="0.017453292519943295"/></Unit>
+    <Unit name="1/s"><BaseUnit s="-1"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>""" if units else "")
+    params = "\n".join(
+        f'    <ScalarVariable name="{n}" valueReference="{vr}" causality="parameter" '
+        f'variability="fixed" initial="exact"><Real start="{start!r}"{unit(u)}/>'
+        f"</ScalarVariable>" for n, vr, u, start in PARAMETERS)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{name}"
+    guid="{{3d0c57a8-2f4b-4f8e-9a61-7b6f1c2e9d40}}"
+    description="hand-written PI pitch controller in degrees, rudder positive nose down"
+    generationTool="hand-written C" variableNamingConvention="flat"
+    numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true"
+      canNotUseMemoryManagementFunctions="true"/>{definitions}
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
+  <ModelVariables>
+    <ScalarVariable name="ref_deg" valueReference="0" causality="input"
+        variability="continuous"><Real start="0.0"{unit("deg")}/></ScalarVariable>
+    <ScalarVariable name="pitch_deg" valueReference="1" causality="input"
+        variability="continuous"><Real start="0.0"{unit("deg")}/></ScalarVariable>
+    <ScalarVariable name="q_dps" valueReference="2" causality="input"
+        variability="continuous"><Real start="0.0"{unit("deg/s")}/></ScalarVariable>
+    <ScalarVariable name="rudder" valueReference="3" causality="output"
+        variability="continuous" initial="exact"><Real start="0.0"{unit("deg")}/>
+    </ScalarVariable>
+{params}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="4" dependencies="1 2 3"/></Outputs>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_pitch2(dest: Path, units: bool = True, name: str = "ForeignPitch") -> Path:
+    """The FMI 2.0 C controller; `units` False leaves every unit undeclared."""
+    xml = pitch2_description(name, units)
+    source = "pitch2.c"
+    if name != "ForeignPitch":
+        raise ValueError("the model identifier is fixed by the binary's file name only; "
+                         "keep the default name")
+    return _compile(dest, name, source, xml)
