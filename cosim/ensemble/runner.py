@@ -210,6 +210,8 @@ def run_ensemble(spec: Spec, out_dir: str | Path, *, n_cases: int | None = None,
             compute_wall = time.perf_counter() - submitted
             n_workers = len(client.scheduler_info().get("workers", {}))
     finally:
+        # also when stopped (Ctrl-C): the finished rows are kept for --resume
+        res.write_cases(cases_csv, header, rows)
         if own_client:
             client.close()
             if cluster is not None:
