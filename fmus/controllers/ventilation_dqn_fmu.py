@@ -16,8 +16,8 @@ would close an algebraic loop at t0 through the policy's argmax that has no solu
 converge to (a short natural cavity asks for much air, whose steady cavity is long, which
 asks for none: docs/compliance.md, "The closed loop in libcosim"); the state at t0 would
 then depend on how many initial-value iterations a master makes. Deciding for the
-reference instead has no loop, and with the feed-forward policy it picks about the steady
-flow of the reference, on which the Cavity builds a cavity close to the reference.
+reference instead has no loop; the shipped policy then picks 0.5-1.25 times the steady flow
+of the reference, on which the Cavity builds a cavity inside +-10 % of it (docs/dqn.md).
 
 With `initial_decision` false the outputs before the first doStep are those of "no
 decision yet" (mass flow 0 kg/s, action -1, q_max 0): the Cavity then starts from the
