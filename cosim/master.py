@@ -195,12 +195,13 @@ class _Plan:
             scale, shift = 1.0 / gains, -offsets / gains
             take, src, in_np, in_c = buf.take, self.src, self.in_np, self.in_c
             set_real, in_vr, n_in, extra = self.set_real, self.in_vr, self.n_in, self.extra_in
-            multiply, add = np.multiply, np.add
+            multiply, add, shifted = np.multiply, np.add, bool(shift.any())
 
             def extra_in(k: int) -> None:
                 take(src, None, in_np, "clip")
                 multiply(in_np, scale, in_np)
-                add(in_np, shift, in_np)
+                if shifted:
+                    add(in_np, shift, in_np)
                 status = set_real(handle, in_vr, n_in, in_c)
                 if status > 1:
                     raise _StepFailure(index, "fmi2SetReal", status, k)
@@ -212,14 +213,15 @@ class _Plan:
             view = buf[lo:lo + self.n_out]
             get_real, out_vr, n_out, out_c = self.get_real, self.out_vr, self.n_out, self.out_c
             extra_o = self.extra_out
-            multiply, add = np.multiply, np.add
+            multiply, add, shifted = np.multiply, np.add, bool(offsets.any())
 
             def extra_out(k: int) -> None:
                 status = get_real(handle, out_vr, n_out, out_c)
                 if status > 1:
                     raise _StepFailure(index, "fmi2GetReal", status, k)
                 multiply(view, gains, view)
-                add(view, offsets, view)
+                if shifted:
+                    add(view, offsets, view)
                 if extra_o is not None:
                     extra_o(k)
             self.extra_out, self.loop_n_out = extra_out, 0

@@ -362,6 +362,19 @@ def load_system(source: str | Path | dict[str, Any], *, fmu_dir: str | Path | No
         if problems:
             raise SystemFileError(problems, "<command line>")
         maps = parsed
+    elif maps:
+        problems = []
+        checked: dict[str, dict[str, Any]] = {}
+        for comp, table in maps.items():
+            for role, spec in table.items():
+                try:
+                    checked.setdefault(comp, {})[role] = parse_map_entry(
+                        f"map {comp}.{role}", role, spec)
+                except MappingError as err:
+                    problems.append(str(err))
+        if problems:
+            raise SystemFileError(problems, "<maps>")
+        maps = checked
     loader = _Loader(label, raw, Path(fmu_dir) if fmu_dir else default_fmu_dir())
     loader.cli_maps = dict(maps or {})
     system = loader.load(overrides or {}, swaps or {}, stop_time, step, output_interval,
