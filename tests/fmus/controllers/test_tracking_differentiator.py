@@ -28,7 +28,7 @@ def test_matrices_are_the_zoh_of_the_continuous_system(a: float, dt: float) -> N
     # adds a few u * ||E|| of its own (a handful of operations on terms no larger than
     # ||E||). Normwise, so it applies to every entry, also the tiny ones (a = 50, dt = 0.3:
     # cond = 5.3e3, entries down to 1e-7). The factor 16 covers the constants: the measured
-    # worst over a in [0.1, 200], dt in [1e-5, 2] is 4.5.
+    # worst over a in [0.1, 200], dt in [1e-5, 2] is 4.5 (scipy 1.17) and 5.0 (scipy 1.18).
     unit_roundoff = np.finfo(float).eps / 2
     atol = 16 * unit_roundoff * (1.0 + expm_cond(aug * dt)) * np.linalg.norm(ead)
     np.testing.assert_allclose(ad, ead[:2, :2], rtol=0, atol=atol)
