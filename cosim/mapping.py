@@ -312,12 +312,19 @@ def _score(role: tuple[str, str, str], v: ScalarVariable) -> float:
     name, causality, unit = role
     if v.causality != causality:
         return 0.0
+    if v.type not in ("Real", "Float64", "Float32"):
+        return 0.0  # the role variables are Real
     score = 1.0
     have = variable_unit(v)
+    declared = v.unit if v.unit is not None else getattr(v.declaredType, "unit", None)
+    ours = dimension(unit) if unit else None
+    theirs = dimension(have) if have else ("dimensionless" if declared == "1" else None)
     if have == unit:
         score += 1.0
-    elif dimension(have) is not None and dimension(have) == dimension(unit):
+    elif ours is not None and ours == theirs:
         score += 0.8
+    elif ours is not None and theirs is not None:
+        return 0.0  # both declared, of different dimensions: no conversion pairs them
     elif have and unit:
         score -= 0.5
     tail = name.rsplit(".", 1)[-1].lower()
@@ -355,7 +362,7 @@ def fit_report(comp: str, role: str, role_vars: list[tuple[str, str, str]],
     for name, causality, unit in role_vars[:shown]:
         v = pairing[name]
         guess = (f"{v.name} [{variable_unit(v) or '1'}]" if v is not None
-                 else f"(no {causality} left)")
+                 else f"(no {causality} of a convertible unit)")
         lines.append(f"  {causality:6} {name + ' [' + (unit or '1') + ']':26} {guess}")
     if len(role_vars) > shown:
         lines.append(f"  ... and {len(role_vars) - shown} more")
@@ -364,8 +371,9 @@ def fit_report(comp: str, role: str, role_vars: list[tuple[str, str, str]],
     rest = [f"{v.causality} {v.name} [{variable_unit(v) or '1'}]" for v in ios
             if v.name not in paired]
     if rest:
-        more = f" and {len(rest) - shown} more" if len(rest) > shown else ""
-        lines.append(f"  unpaired in the FMU: {', '.join(rest[:shown])}{more}")
+        few = 4
+        more = f" and {len(rest) - few} more" if len(rest) > few else ""
+        lines.append(f"  unpaired in the FMU: {', '.join(rest[:few])}{more}")
     lines.append("a map to start from (check each pairing; declared units convert by "
                  "themselves, state unit = \"deg\" where the FMU declares none, gain = -1.0 "
                  "where its sign is the opposite):")

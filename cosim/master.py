@@ -38,7 +38,7 @@ from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
 from .results import Result, SampleSpool
-from .slave import Slave, open_slave
+from .slave import Slave, begin_initialization, open_slave
 from .system import System, load_system, start_value
 
 _CHUNK = 2048  # macro steps per block of precomputed signal values / progress update
@@ -169,8 +169,17 @@ class _Plan:
         self.out_c = ((ctypes.c_double * self.n_out).from_buffer(buf, lo * 8)
                       if self.n_out else None)
 
-        self.set_real, self.do_step, self.get_real = (
-            f["fmi2SetReal"], f["fmi2DoStep"], f["fmi2GetReal"])
+        if slave.fmi3:
+            self.set_real, self.do_step, self.get_real = _fmi3_functions(f)
+            others = [n for kind in ("Integer", "Boolean") for n in names_in[kind]]
+            others += [n for n in outs if variables[n].type != "Real"]
+            if others:
+                raise ValueError(f"{name} ({slave.path.name}, FMI 3.0): only Float64 "
+                                 f"variables can be connected or recorded, not "
+                                 f"{', '.join(others)}")
+        else:
+            self.set_real, self.do_step, self.get_real = (
+                f["fmi2SetReal"], f["fmi2DoStep"], f["fmi2GetReal"])
         self.extra_in = self._extra_in(typed_in, f, buf, index)
         # Integer and Boolean outputs: those that feed an input are read at every step, those
         # only recorded when a sample is taken (an output holds between the FMU's steps)
@@ -635,6 +644,26 @@ def _progress_bar(enabled: bool, total: int, name: str) -> Any:
                 leave=False)
 
 
+def _fmi3_functions(f: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64 with the FMI 2.0 calls' arguments,
+    for the loop's (handle, vr, n, values) and (handle, t, h, no_prior)."""
+    set64, step3, get64 = f["fmi3SetFloat64"], f["fmi3DoStep"], f["fmi3GetFloat64"]
+    event, terminate, early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
+    last = ctypes.c_double()
+    refs = (ctypes.byref(event), ctypes.byref(terminate), ctypes.byref(early),
+            ctypes.byref(last))
+
+    def set_real(handle: Any, vr: Any, n: int, values: Any) -> int:
+        return set64(handle, vr, n, values, n)
+
+    def do_step(handle: Any, t: float, h: float, no_prior: int) -> int:
+        return step3(handle, t, h, bool(no_prior), *refs)
+
+    def get_real(handle: Any, vr: Any, n: int, values: Any) -> int:
+        return get64(handle, vr, n, values, n)
+    return set_real, do_step, get_real
+
+
 def _fmu_values(comp: Any, values: dict[str, Any]) -> dict[str, Any]:
     """Values by role name -> by the FMU's own names, in its units (a mapped component)."""
     if comp.map is None:
@@ -684,8 +713,7 @@ def _initialize(system: System, slaves: dict[str, Slave], plans: list[_Plan],
             elif v.name not in values and start_value(v) is not None:
                 values[v.name] = start_value(v)
         try:
-            slave.fmu.setupExperiment(startTime=start, stopTime=system.stop_time)
-            slave.fmu.enterInitializationMode()
+            begin_initialization(slave, start, system.stop_time)
             if values:
                 slave.set(_fmu_values(comp, values))
         except FMICallException as err:

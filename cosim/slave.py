@@ -13,7 +13,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fmpy import extract, platform, read_model_description, sharedLibraryExtension
+from fmpy import (
+    extract,
+    platform,
+    platform_tuple,
+    read_model_description,
+    sharedLibraryExtension,
+)
 from fmpy.fmi2 import (
     FMU2Slave,
     calloc,
@@ -24,6 +30,11 @@ from fmpy.fmi2 import (
     free,
 )
 from fmpy.model_description import ModelDescription
+
+FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer",
+              "Int16": "Integer", "UInt16": "Integer", "Int32": "Integer",
+              "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer"}
+"""FMI 3.0 variable types as the FMI 2.0 type the rest of the project speaks of."""
 
 STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
@@ -55,8 +66,15 @@ class Slave:
                 return v
         raise KeyError(f"{self.path.name} has no variable {name!r}")
 
+    @property
+    def fmi3(self) -> bool:
+        return self.description.fmiVersion.startswith("3")
+
     def set(self, values: dict[str, Any]) -> None:
         """Set variables of any type by name (start values, parameters)."""
+        if self.fmi3:
+            self._set3(values)
+            return
         groups: dict[str, tuple[list[int], list[Any]]] = {}
         for name, value in values.items():
             v = self.variable(name)
@@ -70,8 +88,24 @@ class Slave:
                 vals = [str(x) for x in vals]
             setters[kind](refs, vals)
 
+    def _set3(self, values: dict[str, Any]) -> None:
+        for name, value in values.items():
+            v = self.variable(name)
+            kind = v.type
+            if kind in ("Float64", "Float32"):
+                value = float(value)
+            elif kind == "Boolean":
+                value = bool(value)
+            elif kind == "String":
+                value = str(value)
+            else:
+                value = int(value)
+            getattr(self.fmu, f"set{kind}")([v.valueReference], [value])
+
     def get(self, name: str) -> Any:
         v = self.variable(name)
+        if self.fmi3:
+            return getattr(self.fmu, f"get{v.type}")([v.valueReference])[0]
         getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
                   "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[v.type]
         return getter([v.valueReference])[0]
@@ -135,13 +169,15 @@ def check_binary(library: Path) -> None:
 
 
 def _binary_path(unzip: Path, md: ModelDescription) -> Path:
-    return (unzip / "binaries" / platform
+    folder = platform_tuple if md.fmiVersion.startswith("3") else platform
+    return (unzip / "binaries" / folder
             / (md.coSimulation.modelIdentifier + sharedLibraryExtension))
 
 
 def open_slave(path: str | Path, instance_name: str | None = None,
                unzip_dir: str | Path | None = None, logging_on: bool = True) -> Slave:
-    """Extract and instantiate an FMI 2.0 co-simulation FMU; the caller sets it up."""
+    """Extract and instantiate an FMI 2.0 or 3.0 co-simulation FMU; the caller sets it
+    up (`begin_initialization`)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no FMU at {path}")
@@ -154,7 +190,7 @@ def open_slave(path: str | Path, instance_name: str | None = None,
     try:
         if not library.is_file():
             raise FMULoadError(f"{path.name} has no binary for this platform "
-                               f"(binaries/{platform}/{library.name})")
+                               f"(binaries/{library.parent.name}/{library.name})")
         # the library named by the model identifier, and any it brings along (a loader in
         # front of the real library, say)
         for binary in sorted(library.parent.glob("*" + sharedLibraryExtension)):
@@ -165,6 +201,8 @@ def open_slave(path: str | Path, instance_name: str | None = None,
         raise
     slave = Slave(path=path, description=md, fmu=None, unzip_dir=unzip,
                   vr={v.name: v.valueReference for v in md.modelVariables}, _owns_unzip=owns)
+    if md.fmiVersion.startswith("3"):
+        return _instantiate3(slave, instance_name, logging_on, owns)
 
     def logger(_env, _instance, status, _category, message):
         slave.messages.append((STATUS_NAMES.get(status, str(status)),
@@ -192,11 +230,61 @@ def open_slave(path: str | Path, instance_name: str | None = None,
     return slave
 
 
+def _instantiate3(slave: Slave, instance_name: str | None, logging_on: bool,
+                  owns: bool) -> Slave:
+    from fmpy.fmi3 import FMU3Slave
+
+    md = slave.description
+
+    def logger(_env, status, _category, message):
+        slave.messages.append((STATUS_NAMES.get(status, str(status)),
+                               (message or b"").decode("utf-8", errors="replace")))
+
+    slave._callbacks = logger  # FMPy keeps its ctypes wrapper on the FMU
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=str(slave.unzip_dir),
+                    modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=instance_name or md.modelName)
+    try:
+        fmu.instantiate(loggingOn=logging_on, logMessage=logger)
+    except Exception as err:
+        if owns:
+            shutil.rmtree(slave.unzip_dir, ignore_errors=True)
+        said = [" ".join(text.split()) for _, text in slave.messages if text.strip()]
+        if said:
+            raise FMULoadError(f"{err}: {said[-1]}") from None
+        raise
+    slave.fmu = fmu
+    return slave
+
+
+def as_fmi2_types(md: ModelDescription) -> ModelDescription:
+    """An FMI 3.0 description with its numeric types named as FMI 2.0's (Float64 ->
+    Real, Int32 -> Integer, ...), so that the system's checks and the master's plan read
+    it like any other; the FMI version stays 3.0. An FMI 2.0 description is returned as it
+    is."""
+    if not md.fmiVersion.startswith("3"):
+        return md
+    import copy
+
+    out = copy.deepcopy(md)
+    for v in out.modelVariables:
+        v.type = FMI3_TYPES.get(v.type, v.type)
+    return out
+
+
+def begin_initialization(slave: Slave, start_time: float, stop_time: float | None) -> None:
+    """Enter initialisation mode with the experiment's times, in either FMI version."""
+    if slave.fmi3:
+        slave.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+    else:
+        slave.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+        slave.fmu.enterInitializationMode()
+
+
 def initialize(slave: Slave, start_time: float = 0.0, stop_time: float | None = None,
                values: dict[str, Any] | None = None) -> None:
     """setupExperiment, enter initialisation, set `values`, exit initialisation."""
-    slave.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
-    slave.fmu.enterInitializationMode()
+    begin_initialization(slave, start_time, stop_time)
     if values:
         slave.set(values)
     slave.fmu.exitInitializationMode()

@@ -483,9 +483,20 @@ class _Loader:
         except Exception as err:  # FMPy raises plain exceptions for broken archives
             self.err(entry, f"cannot read the model description of {path}: {err}")
             return None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            self.err(entry, f"{path.name} is not an FMI 2.0 co-simulation FMU")
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            self.err(entry, f"{path.name} is not an FMI 2.0 or 3.0 co-simulation FMU "
+                            f"(fmiVersion {md.fmiVersion}"
+                            + (", no CoSimulation)" if md.coSimulation is None else ")"))
             return None
+        if md.fmiVersion == "3.0":
+            from .slave import as_fmi2_types
+
+            md = as_fmi2_types(md)
+            arrays = [v.name for v in md.modelVariables if v.dimensions]
+            if arrays:
+                self.err(entry, f"{path.name}: FMI 3.0 array variables are not supported "
+                                f"({_first_few(arrays)})")
+                return None
         return md
 
     def _components(self, experiment: dict[str, Any]) -> None:

@@ -274,6 +274,8 @@ def not_applicable(md: Any, check: str) -> str | None:
     cs = md.coSimulation
     ports = ports_of(md)
     once = bool(cs.canBeInstantiatedOnlyOncePerProcess)
+    if check in ("state", "state-new-instance") and md.fmiVersion.startswith("3"):
+        return "FMU states of FMI 3.0 FMUs are not checked (fmi3GetFMUState and its kin)"
     if check == "instances" and once:
         return "canBeInstantiatedOnlyOncePerProcess is true"
     if check == "memory" and once:
@@ -321,11 +323,12 @@ def binary_problems(path: Path, md: Any) -> list[str]:
     binaries/<platform>/<modelIdentifier>.<extension>)."""
     import zipfile
 
-    from fmpy import platform, sharedLibraryExtension
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
 
     if md is None or md.coSimulation is None:
         return []
-    entry = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+    folder = platform_tuple if md.fmiVersion.startswith("3") else platform  # FMI 3.0 2.5.1
+    entry = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
     try:
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
@@ -371,10 +374,13 @@ def check_fmu(path: str | Path, options: CheckOptions | None = None,
     if unreadable is not None:
         return results + [_result(name, "interface", "fail",
                                   f"model description unreadable: {unreadable}")]
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
         return results + [_result(name, "interface", "fail",
-                                  f"FMI {md.fmiVersion} without FMI 2.0 co-simulation: the "
-                                  "run-time checks need an FMI 2.0 co-simulation FMU")]
+                                  f"FMI {md.fmiVersion} without co-simulation: the run-time "
+                                  "checks need an FMI 2.0 or 3.0 co-simulation FMU")]
+    from cosim.slave import as_fmi2_types
+
+    md = as_fmi2_types(md)  # FMI 3.0: Float64 read as Real, Int32 as Integer, ...
     once = bool(md.coSimulation.canBeInstantiatedOnlyOncePerProcess)
     # one instance per process: every check in a child of its own
     groups = [(c,) for g in _GROUPS for c in g] if once else list(_GROUPS)
@@ -626,13 +632,20 @@ class _Harness:
     def __post_init__(self) -> None:
         from fmpy import read_model_description
 
-        self.md = read_model_description(str(self.fmu))
+        from cosim.slave import as_fmi2_types
+
+        raw = read_model_description(str(self.fmu))
+        self.fmi3 = raw.fmiVersion.startswith("3")
+        # FMI 3.0: the ports read as FMI 2.0 types, each keeping its own for the calls
+        self.type3 = {v.valueReference: v.type for v in raw.modelVariables}
+        self.md = as_fmi2_types(raw)
         self.ports = ports_of(self.md)
         self.inputs = [p for p in self.ports if p.causality == "input"]
         self.outputs = [p for p in self.ports if p.causality == "output"]
         cs = self.md.coSimulation
         self.variable_step = bool(cs.canHandleVariableCommunicationStepSize)
-        self.can_state = bool(cs.canGetAndSetFMUstate)
+        # FMI 3.0 FMU states are not driven here (not_applicable says so for the checks)
+        self.can_state = bool(cs.canGetAndSetFMUstate) and not self.fmi3
         self.once = bool(cs.canBeInstantiatedOnlyOncePerProcess)
         de = self.md.defaultExperiment
         self.t0 = float(de.startTime) if de is not None and de.startTime else 0.0
@@ -701,6 +714,10 @@ class _Harness:
 
     # values
     def set(self, slave: Any, values: dict[Port, Any]) -> None:
+        if self.fmi3:
+            for port, value in values.items():
+                getattr(slave.fmu, f"set{self.type3[port.vr]}")([port.vr], [value])
+            return
         groups: dict[str, tuple[list[int], list[Any]]] = {}
         for port, value in values.items():
             kind = "Integer" if port.type == "Enumeration" else port.type
@@ -713,12 +730,18 @@ class _Harness:
             setter(refs, [str(v) for v in vals] if kind == "String" else vals)
 
     def get(self, slave: Any, port: Port) -> Any:
+        if self.fmi3:
+            return getattr(slave.fmu, f"get{self.type3[port.vr]}")([port.vr])[0]
         kind = "Integer" if port.type == "Enumeration" else port.type
         getter = {"Real": slave.fmu.getReal, "Integer": slave.fmu.getInteger,
                   "Boolean": slave.fmu.getBoolean, "String": slave.fmu.getString}[kind]
         return getter([port.vr])[0]
 
     def snap(self, slave: Any) -> Snap:
+        if self.fmi3:
+            values = [float(self.get(slave, p)) for p in self.outputs if p.type == "Real"]
+            others = [self.get(slave, p) for p in self.outputs if p.type != "Real"]
+            return struct.pack(f"<{len(values)}d", *values), tuple(others)
         reals = [p.vr for p in self.outputs if p.type == "Real"]
         values = slave.fmu.getReal(reals) if reals else []
         others: list[Any] = []
@@ -733,8 +756,9 @@ class _Harness:
 
     # runs
     def initialize(self, slave: Any, values: dict[Port, Any]) -> None:
-        slave.fmu.setupExperiment(startTime=self.t0)
-        slave.fmu.enterInitializationMode()
+        from cosim.slave import begin_initialization
+
+        begin_initialization(slave, self.t0, None)
         if values:
             self.set(slave, values)
         slave.fmu.exitInitializationMode()
@@ -1225,8 +1249,9 @@ def _check_init_outputs(hz: _Harness) -> str:
 
 def _init_mode_difference(hz: _Harness, values: dict[Port, Any]) -> str | None:
     s = hz.open()
-    s.fmu.setupExperiment(startTime=hz.t0)
-    s.fmu.enterInitializationMode()
+    from cosim.slave import begin_initialization
+
+    begin_initialization(s, hz.t0, None)
     hz.set(s, values)
     during = hz.snap(s)
     s.fmu.exitInitializationMode()

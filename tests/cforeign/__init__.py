@@ -23,7 +23,8 @@ PARAMETERS = (("Kp", 4, "1", 0.35), ("Ki", 5, "1/s", 0.275), ("Kd", 6, "s", 0.0)
 """(name, value reference, unit, start): the law of PitchPID, in degrees"""
 
 
-def _compile(dest: Path, name: str, source: str, xml: str, fmi3: bool = False) -> Path:
+def _compile(dest: Path, name: str, sources: tuple[str, ...], xml: str,
+             fmi3: bool = False) -> Path:
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler for linux64")
@@ -31,8 +32,9 @@ def _compile(dest: Path, name: str, source: str, xml: str, fmi3: bool = False) -
     build.mkdir(parents=True, exist_ok=True)
     library = build / f"{name}.so"
     subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror",
-                    f"-I{headers()}", f"-I{HERE}", "-o", str(library), str(HERE / source),
-                    "-lm"], check=True, capture_output=True, text=True)
+                    f"-I{headers()}", f"-I{HERE}", "-o", str(library),
+                    *(str(HERE / x) for x in sources), "-lm"],
+                   check=True, capture_output=True, text=True)
     fmu = dest / f"{name}.fmu"
     platform_dir = "x86_64-linux" if fmi3 else "linux64"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
@@ -86,9 +88,49 @@ def pitch2_description(name: str = "ForeignPitch", units: bool = True) -> str:
 
 def build_pitch2(dest: Path, units: bool = True, name: str = "ForeignPitch") -> Path:
     """The FMI 2.0 C controller; `units` False leaves every unit undeclared."""
-    xml = pitch2_description(name, units)
-    source = "pitch2.c"
-    if name != "ForeignPitch":
-        raise ValueError("the model identifier is fixed by the binary's file name only; "
-                         "keep the default name")
-    return _compile(dest, name, source, xml)
+    return _compile(dest, name, ("pitch2.c",), pitch2_description(name, units))
+
+
+def pitch3_description(name: str = "ForeignPitch3") -> str:
+    params = "\n".join(
+        f'    <Float64 name="{n}" valueReference="{vr}" causality="parameter" '
+        f'variability="fixed" start="{start!r}"' + (f' unit="{u}"' if u != "1" else "")
+        + "/>" for n, vr, u, start in PARAMETERS)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{name}"
+    instantiationToken="{{8b1e2c44-5d0f-4a37-9e62-1f3a7c9d2b51}}"
+    description="hand-written PI pitch controller in degrees, rudder positive nose down"
+    generationTool="hand-written C" variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true"/>
+  <UnitDefinitions>
+    <Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit>
+    <Unit name="deg/s"><BaseUnit rad="1" s="-1" factor="0.017453292519943295"/></Unit>
+    <Unit name="1/s"><BaseUnit s="-1"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="100" causality="independent"
+        variability="continuous" unit="s"/>
+    <Float64 name="ref_deg" valueReference="0" causality="input" variability="continuous"
+        start="0.0" unit="deg"/>
+    <Float64 name="pitch_deg" valueReference="1" causality="input" variability="continuous"
+        start="0.0" unit="deg"/>
+    <Float64 name="q_dps" valueReference="2" causality="input" variability="continuous"
+        start="0.0" unit="deg/s"/>
+    <Float64 name="rudder" valueReference="3" causality="output" variability="continuous"
+        unit="deg"/>
+{params}
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="3" dependencies="0 1 2"/>
+    <InitialUnknown valueReference="3"/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_pitch3(dest: Path, name: str = "ForeignPitch3") -> Path:
+    """The FMI 3.0 C controller (the same law, names and units as build_pitch2's)."""
+    return _compile(dest, name, ("pitch3.c", "pitch3_stubs.c"), pitch3_description(name),
+                    fmi3=True)

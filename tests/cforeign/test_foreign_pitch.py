@@ -149,3 +149,28 @@ def test_the_exported_ssp_carries_the_maps_to_libcosim(fmu_dir, foreign, tmp_pat
     assert result.ok, result.message
     assert depth[-1] == pytest.approx(result["vehicle.depth"][-1], rel=0.01)
     assert depth[-1] > 0.5  # the vehicle went down
+
+
+def _declared(fmu: Path, mapped: bool) -> dict:
+    component = {"fmu": str(fmu), "role": "pitch"}
+    if mapped:
+        component["map"] = {"theta_ref": {"var": "ref_deg"}, "theta": "pitch_deg",
+                            "omega_z": "q_dps", "delta_h": {"var": "rudder", "sign": -1}}
+    return {"name": "pitch-alone", "components": {"pitch": component},
+            "signals": {"cmd": {"kind": "constant", "value": 0.01, "unit": "rad",
+                                "targets": "pitch.theta_ref"}},
+            "experiment": {"stop_time": 0.01, "step": 1e-3},
+            "record": {"variables": ["pitch.delta_h", "pitch.theta_ref"]}}
+
+
+def test_a_declared_component_with_a_file_map(foreign):
+    result = simulate(load_system(_declared(foreign, mapped=True)), progress=False)
+    assert result.ok, result.message
+    assert result.units == {"pitch.delta_h": "rad", "pitch.theta_ref": "rad"}
+    # PitchPID's law on a constant error of 0.01 rad: kp e + ki e t, positive nose up
+    expected = 0.35 * 0.01 + 0.275 * 0.01 * result.time
+    np.testing.assert_allclose(result["pitch.delta_h"][1:], expected[1:], rtol=1e-12)
+    with pytest.raises(SystemFileError) as info:
+        load_system(_declared(foreign, mapped=False))
+    (error,) = [e for e in info.value.errors if "lacks the pitch interface" in e]
+    assert "[components.pitch.map]" in error and 'omega_z = { var = "q_dps" }' in error

@@ -172,4 +172,8 @@ def test_a_swap_that_does_not_fit_is_summarised(fmu_dir, tmp_path):
     message = p.stderr.strip()
     assert "does not fit component 'pitch'" in message and "more" in message
     assert "supercav info" in message
-    assert len(message) < 600
+    # one summary line, then the role check's table (one row per role variable, a few of
+    # the FMU's other names) and a map to start from
+    summary, *table = message.splitlines()
+    assert len(summary) < 700
+    assert "[components.pitch.map]" in table and len(table) <= 2 * 4 + 6
