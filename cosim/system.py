@@ -438,6 +438,7 @@ class _Loader:
         record, interval = self._record(record_raw, signals, h)
         roles, options = self._metrics(signals)
         expected = self._expected()
+        self._fmi3_types(connections, signals, record)
         if self.errors:
             raise SystemFileError(self.errors, self.label, self.missing)
         name = raw.get("name", Path(self.label).stem)
@@ -448,6 +449,21 @@ class _Loader:
             output_interval=interval, algorithm=method, order=order, roles=roles,
             metric_options=options, notes=self.notes, fmu_dir=self.fmu_dir,
             expected=expected)
+
+    def _fmi3_types(self, connections: list[Connection], signals: dict[str, Signal],
+                    record: list[str]) -> None:
+        """The master moves only the Float64 variables of an FMI 3.0 FMU."""
+        used = {c.source for c in connections} | {c.target for c in connections}
+        used |= {t for s in signals.values() for t in s.targets} | set(record)
+        for comp in self.components.values():
+            if not comp.description.fmiVersion.startswith("3"):
+                continue
+            other = sorted(n for n in used if split_name(n)[0] == comp.name
+                           and comp.variables[split_name(n)[1]].type != "Real")
+            if other:
+                self.err(comp.label, f"{comp.fmu.name} is an FMI 3.0 FMU: only its Float64 "
+                                     f"variables can be connected, driven or recorded, not "
+                                     f"{_first_few(other)}")
 
     def _expected(self) -> tuple[str, str]:
         table = self._table("expected")
