@@ -54,6 +54,9 @@ DISTRIBUTIONS = {
 """Each distribution and the fields it needs (choice also takes `weights`)."""
 
 BUILTIN_STUDIES = Path(__file__).parent / "studies"
+ENSEMBLE_KEYS = {"name", "description", "seed", "cases", "stop_time", "step", "metrics",
+                 "pareto"}
+SYSTEM_KEYS = {"label", "source", "extend", "set", "grid"}
 
 
 class SpecError(ValueError):
@@ -213,6 +216,8 @@ def load_spec(source: str | Path) -> Spec:
         if key not in known:
             errors.append(f"[{key}]: unknown table (known: {', '.join(sorted(known))})")
     head = raw.get("ensemble", {})
+    for key in sorted(set(head) - ENSEMBLE_KEYS):
+        errors.append(f"[ensemble] {key}: unknown key (known: {', '.join(sorted(ENSEMBLE_KEYS))})")
     metrics = head.get("metrics", [])
     if not isinstance(metrics, list) or not metrics:
         errors.append("[ensemble] metrics: list the metrics to collect")
@@ -220,6 +225,9 @@ def load_spec(source: str | Path) -> Spec:
     labels = set()
     for k, item in enumerate(raw.get("system", [])):
         label = item.get("label", f"system{k}")
+        for key in sorted(set(item) - SYSTEM_KEYS):
+            errors.append(f"[[system]] {label}: unknown key {key!r} (known: "
+                          f"{', '.join(sorted(SYSTEM_KEYS))})")
         source_name = item.get("source")
         if not isinstance(source_name, str):
             errors.append(f"[[system]] {label}: source (system file or scenario) missing")

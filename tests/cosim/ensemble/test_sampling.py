@@ -71,6 +71,11 @@ def test_bad_specs_are_refused_with_every_problem(tmp_path: Path) -> None:
     with pytest.raises(SpecError) as err:
         load_spec(spec_path)
     assert "beta" in str(err.value) and "low must be below high" in str(err.value)
+    text = spec_path.read_text().replace('label = "chain"', 'label = "chain"\ngrdi = 1', 1)
+    spec_path.write_text(text.replace("seed = 11", "seed = 11\nstoptime = 2", 1))
+    with pytest.raises(SpecError) as err:
+        load_spec(spec_path)
+    assert "unknown key 'grdi'" in str(err.value) and "stoptime: unknown key" in str(err.value)
     with pytest.raises(SpecError, match="no such ensemble spec"):
         load_spec("no-such-study")
 
