@@ -358,7 +358,9 @@ def fit_report(comp: str, role: str, role_vars: list[tuple[str, str, str]],
     """What the role needs beside what the FMU offers, the likeliest pairing and a map
     block to paste; at most `shown` rows of each."""
     pairing = likely_pairing(role_vars, md)
-    lines = [f"{'role ' + repr(role) + ' needs':35}likeliest in {fmu_name}"]
+    needs = (f"role {role!r} needs" if not role.startswith("its ")
+             else f"{comp} needs ({role})")
+    lines = [f"{needs:35}likeliest in {fmu_name}"]
     for name, causality, unit in role_vars[:shown]:
         v = pairing[name]
         guess = (f"{v.name} [{variable_unit(v) or '1'}]" if v is not None
