@@ -258,6 +258,11 @@ def build_map(entries: dict[str, dict[str, Any]], md: ModelDescription,
         stated = spec.get("unit")
         fmu_unit = stated if stated is not None else declared
         role_unit = role_units.get(role, "")
+        if stated and role not in role_units:
+            problems.append(f"{entry}: {role} has no unit of the component's own to "
+                            f"convert {stated!r} into (no role gives it one): state gain and "
+                            "offset instead")
+            continue
         if role not in role_units or not fmu_unit:
             # a variable outside the role (the map only renames), or an FMU that declares
             # no unit and none is stated: taken to be in the role's unit
