@@ -9,6 +9,7 @@ import os
 import signal
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -60,7 +61,9 @@ def test_a_killed_worker_loses_no_case(tmp_path: Path, fmu_dir: Path) -> None:
     from distributed import Client, LocalCluster
 
     spec = load_spec(write_chain_spec(tmp_path, stop=30.0))  # about 0.5 s a case
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+            warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*already in use.*")
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40)
     client = Client(cluster)
