@@ -29,7 +29,9 @@ def _closed_form(s_w: float) -> tuple[float, float]:
         return 2 * RHO * S_B * V**2 * math.sin(ALPHA)**2 * EPS**2 / (
             EPS + math.tan(ALPHA) * (s - s_w))**3
 
-    return force, quad(lambda s: (0.5 - s) * per_length(s), s_w, 0.8)[0]
+    # quad asked for far more than the rel 1e-9 the tests compare with (its default is 1.5e-8)
+    return force, quad(lambda s: (0.5 - s) * per_length(s), s_w, 0.8, epsabs=0.0,
+                       epsrel=1e-13)[0]
 
 
 @pytest.mark.parametrize("s_w", [0.45, 0.7, 0.7749, 0.7751, 0.7874, 0.7876, 0.799])
