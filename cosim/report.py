@@ -3,7 +3,8 @@
 Stages: the cavity sweep (Fig. 10); every built-in scenario once, plus the variants where a
 corrected formula choice or a design of ours changes a result (planing law for the
 uncontrolled run, the depth loop's trim and rate feed-forwards and the propulsion against
-the paper's literal loop, the leakage reference area and a PI rival under Eq. 59); the DQN
+the paper's literal loop, the law of the cavity axis drift, the leakage reference area
+and a PI rival under Eq. 59); the DQN
 test episodes with the shipped policy (Fig. 12); then the findings (numbers in
 cosim.report_findings), the extra figures (cosim.report_figures) and the two index files.
 
@@ -119,6 +120,9 @@ def run_specs() -> list[RunSpec]:
                 "paper's literal loop: Eq. 37 alone, thrust cancels the cavitator drag",
                 overrides={"depth.trim_feedforward": False, "depth.rate_feedforward": False,
                            "vehicle.thrust_mode": "cancel_drag"}),
+        RunSpec("depth-dqn-adrc--drift-side", "depth-dqn-adrc",
+                "cavity axis drift from the rotated body side force (the earlier law)",
+                overrides={"cavity.drift_force": "side"}),
         RunSpec("depth-dqn-pid", "depth-dqn-pid", "PID pitch (Eq. 60)"),
         RunSpec("cavity-hold-dqn", "cavity-hold-dqn",
                 "beyond the paper: natural-cavity start at 5 m"),
@@ -463,7 +467,8 @@ def collect_findings(outcomes: dict[str, RunOutcome], sweep: list[dict[str, Any]
                                                          variant=o.spec.variant))
     depth_keys = ["depth.rise_time", "depth.settling_time", "depth.overshoot",
                   "depth.steady_error"]
-    for name in ("depth-dqn-adrc", "depth-dqn-adrc--no-trim", "depth-dqn-adrc--paper"):
+    for name in ("depth-dqn-adrc", "depth-dqn-adrc--no-trim", "depth-dqn-adrc--paper",
+                 "depth-dqn-adrc--drift-side"):
         o = outcomes[name]
         out += _with(o, depth_keys, lambda r, o=o: depth_findings(
             r, run=o.spec.name, variant=o.spec.variant))

@@ -41,7 +41,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -338,9 +338,17 @@ def binary_problems(path: Path, md: Any) -> list[str]:
 
 
 def check_fmu(path: str | Path, options: CheckOptions | None = None,
-              checks: Iterable[str] | None = None) -> list[CheckResult]:
+              checks: Iterable[str] | None = None,
+              on_result: Callable[[CheckResult], None] | None = None) -> list[CheckResult]:
     """Run every check (or those named in `checks`) on one FMU; the FMU's binary is only
-    ever loaded in child processes."""
+    ever loaded in child processes. `on_result` is called with each result as soon as it is
+    known (the run-time checks finish in any order); the list returned is in SPECS order."""
+    results = _check_fmu(path, options, checks, on_result or (lambda _r: None))
+    return results
+
+
+def _check_fmu(path: str | Path, options: CheckOptions | None, checks: Iterable[str] | None,
+               on_result: Callable[[CheckResult], None]) -> list[CheckResult]:
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
@@ -361,6 +369,7 @@ def check_fmu(path: str | Path, options: CheckOptions | None = None,
         results.append(_result(name, "validate", "fail" if problems else "pass",
                                "; ".join(" ".join(str(p).split()) for p in problems)
                                if problems else "no problem reported"))
+        on_result(results[-1])
     try:
         md = read_model_description(str(path))
         unreadable = None
@@ -371,13 +380,18 @@ def check_fmu(path: str | Path, options: CheckOptions | None = None,
         results.append(_result(name, "archive", "fail" if problems else "pass",
                                "; ".join(problems) if problems else
                                "entries relative with forward slashes; binary present"))
+        on_result(results[-1])
     if unreadable is not None:
-        return results + [_result(name, "interface", "fail",
-                                  f"model description unreadable: {unreadable}")]
+        results.append(_result(name, "interface", "fail",
+                               f"model description unreadable: {unreadable}"))
+        on_result(results[-1])
+        return results
     if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
-        return results + [_result(name, "interface", "fail",
-                                  f"FMI {md.fmiVersion} without co-simulation: the run-time "
-                                  "checks need an FMI 2.0 or 3.0 co-simulation FMU")]
+        results.append(_result(name, "interface", "fail",
+                               f"FMI {md.fmiVersion} without co-simulation: the run-time "
+                               "checks need an FMI 2.0 or 3.0 co-simulation FMU"))
+        on_result(results[-1])
+        return results
     from cosim.slave import as_fmi2_types
 
     md = as_fmi2_types(md)  # FMI 3.0: Float64 read as Real, Int32 as Integer, ...
@@ -394,6 +408,7 @@ def check_fmu(path: str | Path, options: CheckOptions | None = None,
             reason = not_applicable(md, check)
             if reason:
                 by_check[check] = _result(name, check, "skipped", reason)
+                on_result(by_check[check])
             else:
                 runnable.append(check)
         if runnable:
@@ -405,9 +420,10 @@ def check_fmu(path: str | Path, options: CheckOptions | None = None,
             with ThreadPoolExecutor(max_workers=len(to_run)) as pool:
                 jobs = [pool.submit(_run_isolated, path, unzip, group, options,
                                     Path(tmp) / str(i)) for i, group in enumerate(to_run)]
-                for job in jobs:
+                for job in as_completed(jobs):
                     for result in job.result():
                         by_check[result.check] = result
+                        on_result(result)
     return results + [by_check[c] for c in SPECS if c in by_check]
 
 
@@ -546,12 +562,13 @@ def validate_paths(paths: list[Path], out: TextIO | None = None,
     if not as_json:
         print(header, file=out)
         print("-" * len(header), file=out)
+    def show(r: CheckResult) -> None:  # each line as soon as its check is done
+        if not as_json:
+            print(f"{r.fmu:{width}s}  {r.check:18s}  {r.severity:8s}  {r.result:7s}  "
+                  f"{r.clause or '-':{clauses}s}  {r.detail}", file=out, flush=True)
+
     for fmu in fmus:
-        for r in check_fmu(fmu, options):
-            results.append(r)
-            if not as_json:
-                print(f"{r.fmu:{width}s}  {r.check:18s}  {r.severity:8s}  {r.result:7s}  "
-                      f"{r.clause or '-':{clauses}s}  {r.detail}", file=out, flush=True)
+        results += check_fmu(fmu, options, on_result=show)
     summary = summarize(results, strict)
     if as_json:
         print(json.dumps({"results": [asdict(r) for r in results], "summary": summary,

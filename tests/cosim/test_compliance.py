@@ -88,8 +88,10 @@ def test_validate_paths_prints_table_and_counts(fmu_dir: Path, capsys) -> None:
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["FMU", "check", "severity", "result", "clause", "detail"]
     rows = [line.split(maxsplit=4) for line in lines[2:] if line.startswith("TestGain.fmu")]
-    assert [r[1] for r in rows] == list(CHECKS)
-    assert [r[2] for r in rows] == [SPECS[c].severity for c in CHECKS]
+    # printed as each check finishes: the description's checks first, the rest as they come
+    assert [r[1] for r in rows[:2]] == ["validate", "archive"]
+    assert sorted(r[1] for r in rows) == sorted(CHECKS)
+    assert all(r[2] == SPECS[r[1]].severity for r in rows)
     assert problems == sum(r[2] == "error" and r[3] == "fail" for r in rows)
     assert lines[-1].endswith(f"0 skipped; errors counted: {problems} problem(s)")
 
