@@ -23,7 +23,6 @@ sequence (singular at theta = +-90 deg only).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,7 +223,3 @@ def linearize(trim: TrimPoint, cavity: str = "quasi-steady") -> LinearModel:
     d = _jacobian(lambda u: plant.output(x0, u), u0, _INPUT_STEP)
     return LinearModel(a, b, c, d, x0, u0, plant.output(x0, u0), cavity, trim)
 
-
-def time_constant(lam: complex) -> float:
-    """1/|Re(lambda)|, s (inf for a neutral mode)."""
-    return math.inf if lam.real == 0 else 1.0 / abs(lam.real)
