@@ -562,13 +562,20 @@ def validate_paths(paths: list[Path], out: TextIO | None = None,
     if not as_json:
         print(header, file=out)
         print("-" * len(header), file=out)
+    shown: set[int] = set()
+
     def show(r: CheckResult) -> None:  # each line as soon as its check is done
+        shown.add(id(r))
         if not as_json:
             print(f"{r.fmu:{width}s}  {r.check:18s}  {r.severity:8s}  {r.result:7s}  "
                   f"{r.clause or '-':{clauses}s}  {r.detail}", file=out, flush=True)
 
     for fmu in fmus:
-        results += check_fmu(fmu, options, on_result=show)
+        found = check_fmu(fmu, options, on_result=show)
+        for r in found:
+            if id(r) not in shown:  # a result its check did not hand on as it came
+                show(r)
+        results += found
     summary = summarize(results, strict)
     if as_json:
         print(json.dumps({"results": [asdict(r) for r in results], "summary": summary,

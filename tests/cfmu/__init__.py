@@ -78,6 +78,23 @@ def model_description(name: str, *, variable_step: bool = True, once_per_process
 """
 
 
+def compile_shared(build: Path, name: str, sources: tuple[Path, ...],
+                   defines: tuple[str, ...] = (), includes: tuple[Path, ...] = ()) -> Path:
+    """`sources` compiled with `cc` against FMPy's FMI headers into build/<name>.so, every
+    warning an error."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler for linux64")
+    build.mkdir(parents=True, exist_ok=True)
+    library = build / f"{name}.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror",
+                    f"-I{headers()}", *(f"-I{i}" for i in includes),
+                    *(f"-D{d}" for d in defines), "-o", str(library),
+                    *(str(x) for x in sources), "-lm"],
+                   check=True, capture_output=True, text=True)
+    return library
+
+
 def build_c_fmu(dest: Path, name: str, defines: tuple[str, ...] = (), *,
                 extra_entries: dict[str, bytes] | None = None, **xml: object) -> Path:
     """Compile liberal.c with `-D<define>` switches and zip it as dest/<name>.fmu.
@@ -85,15 +102,7 @@ def build_c_fmu(dest: Path, name: str, defines: tuple[str, ...] = (), *,
     `xml` goes to `model_description` (variable_step, once_per_process, ...);
     FIXED_STEP and ONCE_PER_PROCESS among the defines set the matching flags.
     """
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler for linux64")
-    build = dest / f"{name}_build"
-    build.mkdir(parents=True, exist_ok=True)
-    library = build / f"{name}.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror",
-                    f"-I{headers()}", *(f"-D{d}" for d in defines), "-o", str(library),
-                    str(SOURCE), "-lm"], check=True, capture_output=True, text=True)
+    library = compile_shared(dest / f"{name}_build", name, (SOURCE,), defines=defines)
     xml.setdefault("variable_step", "FIXED_STEP" not in defines)
     xml.setdefault("once_per_process", "ONCE_PER_PROCESS" in defines)
     fmu = dest / f"{name}.fmu"

@@ -10,11 +10,10 @@ where `compiler()` is None.
 from __future__ import annotations
 
 import math
-import subprocess
 import zipfile
 from pathlib import Path
 
-from tests.cfmu import compiler, headers
+from tests.cfmu import compile_shared
 
 HERE = Path(__file__).resolve().parent
 DEG = 180.0 / math.pi
@@ -25,16 +24,8 @@ PARAMETERS = (("Kp", 4, "1", 0.35), ("Ki", 5, "1/s", 0.275), ("Kd", 6, "s", 0.0)
 
 def _compile(dest: Path, name: str, sources: tuple[str, ...], xml: str,
              fmi3: bool = False) -> Path:
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler for linux64")
-    build = dest / f"{name}_build"
-    build.mkdir(parents=True, exist_ok=True)
-    library = build / f"{name}.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror",
-                    f"-I{headers()}", f"-I{HERE}", "-o", str(library),
-                    *(str(HERE / x) for x in sources), "-lm"],
-                   check=True, capture_output=True, text=True)
+    library = compile_shared(dest / f"{name}_build", name,
+                             tuple(HERE / x for x in sources), includes=(HERE,))
     fmu = dest / f"{name}.fmu"
     platform_dir = "x86_64-linux" if fmi3 else "linux64"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:

@@ -210,7 +210,7 @@ def _fake_results(name: str) -> list[CheckResult]:
 
 def test_only_errors_count_and_strict_counts_warnings(tmp_path: Path, monkeypatch,
                                                       capsys) -> None:
-    monkeypatch.setattr(validate, "check_fmu", lambda path, options=None: _fake_results(
+    monkeypatch.setattr(validate, "check_fmu", lambda path, options=None, **_: _fake_results(
         Path(path).name))
     fmu = tmp_path / "A.fmu"
     fmu.write_bytes(b"")
