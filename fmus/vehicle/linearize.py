@@ -27,14 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cavity.inputs import CavityInputs
-from ..cavity.model import CavityModel
-from ..cavity.stations import GEOMETRY_FIELDS
 from ..common.frames import rotation_body_to_launch
 from .attitude import quat_from_euler
 from .model import VehicleModel
 from .params import VehicleInputs
-from .trim import TrimPoint
+from .trim import TrimPoint, steady_cavity_for
 
 STATES = ("x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r")
 STATE_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s", "rad", "rad", "rad", "rad/s", "rad/s",
@@ -174,16 +171,9 @@ class _Plant:
                        delta_v: float) -> tuple[np.ndarray, float]:
         m.evaluate(VehicleInputs.no_contact(self.params, delta_h, delta_v,
                                             sigma=self.trim.sigma_c))
-        inputs = CavityInputs(
-            cavitator_position=np.asarray(m.cavitator_position, dtype=float),
-            cavitator_velocity=np.asarray(m.cavitator_velocity, dtype=float),
-            attitude=np.asarray(x[6:9], dtype=float),
-            cavitator_force=np.asarray(m.cavitator_force, dtype=float),
-            ventilation_mass_flow=self.trim.mass_flow)
-        cav = CavityModel(self.trim.cavity_params, kernels="numpy")
-        cav.initialize(inputs)
-        g = cav.station_geometry(inputs)
-        return np.vstack([getattr(g, f) for f in GEOMETRY_FIELDS]), cav.sigma_c
+        block, cav, _ = steady_cavity_for(m, self.trim.cavity_params, x[6:9],
+                                          self.trim.mass_flow)
+        return block, cav.sigma_c
 
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         m = self._load(x, u)

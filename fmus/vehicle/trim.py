@@ -188,6 +188,24 @@ class TrimPoint:
         return "\n".join(lines)
 
 
+def steady_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.ndarray,
+                      mass_flow: float) -> tuple[np.ndarray, CavityModel, np.ndarray]:
+    """The steady cavity of the slice model for the cavitator as `model` has it now
+    (position, velocity, force; evaluate it first) held at `attitude` and `mass_flow`:
+    (station block (6, K) in the rows of VehicleInputs.from_stations, the cavity model,
+    which stations lie inside the cavity)."""
+    inputs = CavityInputs(cavitator_position=np.asarray(model.cavitator_position, dtype=float),
+                          cavitator_velocity=np.asarray(model.cavitator_velocity, dtype=float),
+                          attitude=np.asarray(attitude, dtype=float),
+                          cavitator_force=np.asarray(model.cavitator_force, dtype=float),
+                          ventilation_mass_flow=mass_flow)
+    cav = CavityModel(dataclasses.replace(params, initial_state="steady"), kernels="numpy")
+    cav.initialize(inputs)
+    geometry = cav.station_geometry(inputs)
+    block = np.vstack([getattr(geometry, f) for f in GEOMETRY_FIELDS])
+    return block, cav, np.asarray(geometry.inside)
+
+
 def _describe(condition: TrimCondition) -> str:
     cavity = (f"cavity {condition.cavity_length:g} m" if condition.cavity_length is not None
               else f"sigma_c {condition.sigma_c:g}")
@@ -242,22 +260,14 @@ class _Evaluator:
         """(station block (6, K), the cavity model, its mass flow) for the trial pose."""
         m = self._set(theta, VehicleInputs.no_contact(self.vehicle_params, delta_h=delta_h,
                                                        sigma=self.sigma_c))
-        pos = np.asarray(m.cavitator_position, dtype=float)
-        vel = np.asarray(m.cavitator_velocity, dtype=float)
-        force = np.asarray(m.cavitator_force, dtype=float)
-        p_inf = self.cavity_params.ambient_pressure(float(pos[1]))
+        p_inf = self.cavity_params.ambient_pressure(float(m.cavitator_position[1]))
         mdot = steady.mass_flow(self.sigma_c, p_inf, self.condition.speed, self.cavity_params)
-        inputs = CavityInputs(cavitator_position=pos, cavitator_velocity=vel,
-                              attitude=np.array([0.0, theta, 0.0]), cavitator_force=force,
-                              ventilation_mass_flow=mdot)
-        cav = CavityModel(self.cavity_params, kernels="numpy")
-        cav.initialize(inputs)
-        geometry = cav.station_geometry(inputs)
-        if not np.all(geometry.inside):
+        block, cav, inside = steady_cavity_for(m, self.cavity_params,
+                                               np.array([0.0, theta, 0.0]), mdot)
+        if not np.all(inside):
             raise NoTrimError(
                 f"the steady cavity ({cav.length:.3f} m) does not reach every body station: "
                 f"the body ({self.vehicle_params.body_length:g} m) sticks out of it")
-        block = np.vstack([getattr(geometry, f) for f in GEOMETRY_FIELDS])
         return block, cav, mdot
 
     def accelerations(self, theta: float, delta_h: float,
