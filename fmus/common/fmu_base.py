@@ -38,6 +38,7 @@ import math
 import sys
 import traceback
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement
@@ -84,12 +85,12 @@ def pin_uarray_error() -> None:
     for name in _UARRAY_MODULES:
         module = sys.modules.get(name)
         error = getattr(module, "BackendNotImplementedError", None)
-        if error is None or getattr(module, "_supercav_pinned", False):
+        if module is None or error is None or getattr(module, "_supercav_pinned", False):
             continue
         import ctypes
 
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(error))
-        module._supercav_pinned = True
+        vars(module)["_supercav_pinned"] = True
 
 
 def _real_index(vrs: list[int]) -> slice | np.ndarray:
@@ -272,8 +273,9 @@ class SupercavSlave(Fmi2Slave):
         cls = _FMI_CLASSES[row.fmi_type]
         causality = Fmi2Causality[row.causality]
         variability = Fmi2Variability[row.fmi_variability]
+        getter: Callable[..., Any]
         if row.fmi_type == "Real":
-            def getter(vr: int = vr) -> float:
+            def getter(vr: int = vr) -> Any:
                 return float(self.real[vr])
         else:
             def getter(vr: int = vr) -> Any:
@@ -829,7 +831,7 @@ class SupercavSlave(Fmi2Slave):
             position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
             root.insert(position, unit_defs)
         for node in root.iter("ScalarVariable"):
-            vr = int(node.get("valueReference"))
+            vr = int(node.get("valueReference", ""))
             row = self.var_of[vr]
             typed = node[0]
             if row.fmi_type == "Real" and row.unit != DIMENSIONLESS:
@@ -844,6 +846,8 @@ class SupercavSlave(Fmi2Slave):
 
     def _add_model_structure(self, root: Element) -> None:
         structure = root.find("ModelStructure")
+        if structure is None:
+            raise ValueError("modelDescription.xml has no ModelStructure")
         for child in list(structure):
             structure.remove(child)
         outputs = [vr for vr, row in sorted(self.var_of.items()) if row.causality == "output"]

@@ -15,6 +15,12 @@ class CopiedByState:
     """Mixin for models with `params`, `kernels` ("compiled" or "numpy"), `get_state()`
     and `set_state()`, and a constructor `cls(params, kernels=...)`."""
 
+    params: Any
+    kernels: str
+
+    def get_state(self) -> dict[str, Any]:  # pragma: no cover - every model defines it
+        raise NotImplementedError
+
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         return (rebuilt, (type(self), self.params, self.kernels, self.get_state()))
 
