@@ -350,7 +350,8 @@ def _trim_from_args(args: argparse.Namespace) -> Any:
     from .flight import trim
 
     return trim(args.speed, args.depth, cavity_length=args.cavity_length, sigma_c=args.sigma,
-                overrides=args.set)
+                overrides=args.set, turn_rate=args.turn_rate,
+                lateral_acceleration=args.lateral_acceleration)
 
 
 def _cmd_trim(args: argparse.Namespace) -> int:
@@ -389,6 +390,13 @@ def _flight_options(p: argparse.ArgumentParser) -> None:
                         help="steady cavity length, m (default 1.8)")
     cavity.add_argument("--sigma", type=float, metavar="SIGMA_C",
                         help="the cavity's cavitation number instead of its length")
+    turn = p.add_mutually_exclusive_group()
+    turn.add_argument("--turn-rate", type=float, metavar="R",
+                      help="a steady level turn at R rad/s (positive to port) instead of "
+                           "straight flight")
+    turn.add_argument("--lateral-acceleration", type=float, metavar="A",
+                      help="a steady level turn with centripetal acceleration A m/s^2 "
+                           "(9.81: a 1 g turn; positive to port)")
     p.add_argument("--set", action="append", metavar="MODEL.FIELD=VALUE", default=[],
                    help="a vehicle or cavity model parameter (vehicle.mass=7.9, "
                         "cavity.leakage_gamma=0.02); repeatable")
@@ -511,8 +519,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shortened runs, for a smoke test (numbers are not the paper's)")
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("trim", help="steady level flight of the vehicle in its steady "
-                                    "cavity: pitch, rudder, thrust, planing")
+    p = sub.add_parser("trim", help="steady level flight or a steady level turn of the "
+                                    "vehicle in its steady cavity: pitch, rudders, thrust, "
+                                    "planing")
     _flight_options(p)
     p.add_argument("--schedule", metavar="FILE.json",
                    help="instead: solve the trim over the default grid of speeds and cavity "

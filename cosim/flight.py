@@ -1,5 +1,6 @@
-"""Flight-mechanics tools on the in-process models: trim and linearisation, as the
-`supercav trim` and `supercav linearize` commands use them."""
+"""Flight-mechanics tools on the in-process models: trim (straight and level, or a steady
+level turn) and linearisation, as the `supercav trim` and `supercav linearize` commands use
+them."""
 
 from __future__ import annotations
 
@@ -60,12 +61,21 @@ def model_params(overrides: list[str] | None = None,
 
 
 def trim(speed: float, depth: float, cavity_length: float | None = None,
-         sigma_c: float | None = None, overrides: list[str] | None = None) -> TrimPoint:
-    """The trim for the condition (cavity by length, default 1.8 m, or by sigma_c)."""
+         sigma_c: float | None = None, overrides: list[str] | None = None,
+         turn_rate: float | None = None, lateral_acceleration: float | None = None,
+         ) -> TrimPoint:
+    """The trim for the condition (cavity by length, default 1.8 m, or by sigma_c): straight
+    and level, or a steady level turn given by its rate (rad/s) or its centripetal
+    acceleration (m/s^2), positive to port."""
     if cavity_length is None and sigma_c is None:
         cavity_length = 1.8
+    if turn_rate is not None and lateral_acceleration is not None:
+        raise ValueError("give the turn by its rate or by its lateral acceleration, not both")
+    rate = (lateral_acceleration / speed if lateral_acceleration is not None
+            else turn_rate if turn_rate is not None else 0.0)
     vehicle, cavity = model_params(overrides)
-    return solve_trim(TrimCondition(speed, depth, cavity_length, sigma_c), vehicle, cavity)
+    return solve_trim(TrimCondition(speed, depth, cavity_length, sigma_c, turn_rate=rate),
+                      vehicle, cavity)
 
 
 def write_schedule(path: Path, overrides: list[str] | None = None) -> Path:

@@ -18,6 +18,11 @@ Two readings of the cavity, both from the models (docs/vehicle.md, "Linear model
 
 The Euler-angle rates come from omega through the exact kinematic map of the y-z-x
 sequence (singular at theta = +-90 deg only).
+
+About a steady turn the trim is not a rest point of every state: x, z and psi change at
+constant rates (the circle), and A holds the deviations' dynamics at the instant the trim
+describes (velocity along launch x). x, z and psi stay cyclic (nothing depends on them), so
+the modes without them are those of the turn itself.
 """
 
 from __future__ import annotations
@@ -49,7 +54,8 @@ NEUTRAL_BAND = 0.01
 within the finite differences' resolution (the roll and depth integrators sit there)."""
 CYCLIC_STATES = ("x", "z", "psi")
 """Coordinates nothing depends on (translation along launch x and z, yaw: symmetries of
-level flight): each adds a zero eigenvalue, and the modes are computed without them."""
+level flight and of a level turn): each adds a zero eigenvalue, and the modes are computed
+without them."""
 # Scales that make eigenvector components comparable across units: 0.1 m, 1 m/s, 10 mrad,
 # 0.1 rad/s.
 _STATE_SCALE = np.array([0.1, 0.1, 0.1, 1.0, 1.0, 1.0, 0.01, 0.01, 0.01, 0.1, 0.1, 0.1])
@@ -123,7 +129,9 @@ class LinearModel:
                 "cavity": np.array(self.cavity)}
 
     def table(self) -> str:
-        lines = [f"linear model about the trim ({self.cavity} cavity): 12 states, "
+        turn = self.trim.condition.turn_rate
+        where = "the trim" if turn == 0.0 else f"the steady turn at {turn:g} rad/s"
+        lines = [f"linear model about {where} ({self.cavity} cavity): 12 states, "
                  f"{len(INPUTS)} inputs, {len(OUTPUTS)} outputs; modes without the cyclic "
                  f"states {', '.join(CYCLIC_STATES)}",
                  "  eigenvalue (1/s)             wn (rad/s)  damping  dominant states"]
@@ -205,8 +213,9 @@ def linearize(trim: TrimPoint, cavity: str = "quasi-steady") -> LinearModel:
     x0 = np.zeros(12)
     x0[0:3] = trim.position
     x0[3:6] = trim.body_velocity
-    x0[7] = trim.theta
-    u0 = np.array([trim.delta_h, 0.0, trim.thrust])
+    x0[6:9] = trim.attitude
+    x0[9:12] = trim.omega
+    u0 = np.array([trim.delta_h, trim.delta_v, trim.thrust])
     a = _jacobian(lambda x: plant.derivative(x, u0), x0, _STATE_STEP)
     b = _jacobian(lambda u: plant.derivative(x0, u), u0, _INPUT_STEP)
     c = _jacobian(lambda x: plant.output(x, u0), x0, _STATE_STEP)

@@ -18,6 +18,22 @@ a Newton-type root search (scipy.optimize.root, "hybr") on the normal and pitch 
 Every load comes from the models themselves (VehicleModel, CavityModel): no equation is
 written twice. docs/vehicle.md ("Trim") has the derivation and the tolerances.
 
+A steady turn (TrimCondition.turn_rate r != 0, rad/s about the launch vertical, positive
+to port) keeps the depth and the speed: the centre of mass moves on a horizontal circle of
+radius V / |r|, the whole body rotating with omega = r about the launch vertical, so that
+the body velocity and rate components are constant and every body-frame acceleration
+d/dt(v_body), d/dt(omega) is zero (the loads then equal m omega x v, the centripetal force,
+plus the gyroscopic moment). Two more unknowns, the body's yaw relative to its velocity
+(the sideslip) and the vertical rudder delta_v, balance the side force and the yaw moment.
+Roll: no load on this body makes a roll moment (the roll equation is satisfied by every
+roll angle), so roll is neutral and not an unknown: the trim is taken at phi = 0, and the
+body's roll rate is the steady turn's share of omega along its axis, p = r sin(theta).
+The cavity is the same steady cavity of the slice model for the turning pose, built for
+the cavitator's own velocity and force (the side force drives the lateral axis drift as
+the lift drives the vertical one); the curvature of the path over the cavity's length
+(about s^2 / 2R: 0.6 mm at the transom in a 1 g turn at 70 m/s) is left out (docs/vehicle.md,
+"Steady turn").
+
 No equilibrium exists when the afterbody cannot touch the cavity (a dry body has no load
 behind the centre of mass to balance the cavitator's moment), when the cavity is shorter
 than the body, or when the wetted tail would need to leave the cavity: the solver then
@@ -55,16 +71,21 @@ class NoTrimError(ModelValidityError):
 @dataclass(frozen=True)
 class TrimCondition:
     """What the trim is asked for: speed (m/s), depth of the centre of mass (m, positive
-    down), and the cavity, either by its steady length (m) or by its cavitation number."""
+    down), the cavity, either by its steady length (m) or by its cavitation number, and the
+    turn rate (rad/s, 0 for straight flight)."""
 
     speed: float = 70.0
     depth: float = 5.0
     cavity_length: float | None = 1.8
     sigma_c: float | None = None
+    turn_rate: float = 0.0
+    """rad/s about the launch vertical, positive to port (heading increasing); 0: level"""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.speed) and self.speed > 0.0):
             raise ModelInputError(f"speed = {self.speed!r} m/s must be finite and > 0")
+        if not math.isfinite(self.turn_rate):
+            raise ModelInputError(f"turn_rate = {self.turn_rate!r} rad/s must be finite")
         if not math.isfinite(self.depth):
             raise ModelInputError(f"depth = {self.depth!r} m must be finite")
         if (self.cavity_length is None) == (self.sigma_c is None):
@@ -74,10 +95,28 @@ class TrimCondition:
             if v is not None and not (math.isfinite(v) and v > 0.0):
                 raise ModelInputError(f"{name} = {v!r} must be finite and > 0")
 
+    @classmethod
+    def for_lateral_acceleration(cls, speed: float, depth: float, acceleration: float,
+                                 **cavity: float | None) -> TrimCondition:
+        """The turn whose centripetal acceleration V r is `acceleration` (m/s^2, positive
+        to port): r = acceleration / V."""
+        return cls(speed, depth, turn_rate=acceleration / speed, **cavity)
+
+    @property
+    def lateral_acceleration(self) -> float:
+        """V r, m/s^2 (positive toward port)."""
+        return self.speed * self.turn_rate
+
+    @property
+    def turn_radius(self) -> float:
+        """V / |r|, m (inf in straight flight)."""
+        return math.inf if self.turn_rate == 0.0 else self.speed / abs(self.turn_rate)
+
 
 @dataclass
 class TrimPoint:
-    """A solved trim. Angles in rad, forces in N (body frame), moments in N m."""
+    """A solved trim. Angles in rad, forces in N (body frame), moments in N m. In a turn the
+    velocity is along launch x at the instant described, the body yawed from it by `yaw`."""
 
     condition: TrimCondition
     theta: float
@@ -102,16 +141,34 @@ class TrimPoint:
     evaluations: int
     vehicle_params: VehicleParams = field(repr=False)
     cavity_params: CavityParams = field(repr=False)
+    yaw: float = 0.0
+    """yaw of the body from its velocity, positive nose to port (0 in straight flight)"""
+    delta_v: float = 0.0
 
     @property
-    def alpha(self) -> float:
-        """Angle of attack: equal to theta in level flight."""
-        return self.theta
+    def attitude(self) -> tuple[float, float, float]:
+        """(phi, theta, psi): roll is neutral on this body and taken as 0."""
+        return (0.0, self.theta, self.yaw)
 
     @property
     def body_velocity(self) -> np.ndarray:
-        v = self.condition.speed
-        return np.array([v * math.cos(self.theta), -v * math.sin(self.theta), 0.0])
+        return body_velocity(self.condition.speed, self.theta, self.yaw)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Body angular velocity, rad/s: the turn rate about the launch vertical."""
+        return body_rate(self.condition.turn_rate, self.theta, self.yaw)
+
+    @property
+    def alpha(self) -> float:
+        """Angle of attack atan2(-v_y, v_x): equal to theta in level flight."""
+        v = self.body_velocity
+        return math.atan2(-v[1], v[0])
+
+    @property
+    def beta(self) -> float:
+        """Sideslip asin(v_z / V), rad (positive: the flow from starboard, nose to port)."""
+        return math.asin(float(self.body_velocity[2]) / self.condition.speed)
 
     @property
     def position(self) -> np.ndarray:
@@ -119,7 +176,7 @@ class TrimPoint:
         return np.array([0.0, -self.condition.depth, 0.0])
 
     def vehicle_inputs(self) -> VehicleInputs:
-        return VehicleInputs.from_stations(self.delta_h, 0.0, self.sigma_c,
+        return VehicleInputs.from_stations(self.delta_h, self.delta_v, self.sigma_c,
                                            self.stations.copy(), thrust=self.thrust)
 
     def initial_vehicle_params(self, base: VehicleParams | None = None) -> VehicleParams:
@@ -128,7 +185,7 @@ class TrimPoint:
             base if base is not None else self.vehicle_params,
             initial_position=tuple(self.position.tolist()),
             initial_velocity=tuple(self.body_velocity.tolist()),
-            initial_attitude=(0.0, self.theta, 0.0), initial_omega=(0.0, 0.0, 0.0),
+            initial_attitude=self.attitude, initial_omega=tuple(self.omega.tolist()),
             thrust_mode="input")
 
     def to_dict(self) -> dict[str, Any]:
@@ -139,6 +196,9 @@ class TrimPoint:
             "mass_flow_kg_s": self.mass_flow,
             "theta_rad": self.theta, "alpha_rad": self.alpha, "delta_h_rad": self.delta_h,
             "thrust_N": self.thrust,
+            "turn_rate_rad_s": c.turn_rate, "lateral_acceleration_m_s2": c.lateral_acceleration,
+            "yaw_rad": self.yaw, "beta_rad": self.beta, "delta_v_rad": self.delta_v,
+            "omega_rad_s": self.omega.tolist(),
             "cavitator_force_N": self.cavitator_force.tolist(),
             "planing_force_N": self.planing_force.tolist(),
             "planing_moment_N_m": self.planing_moment.tolist(),
@@ -182,10 +242,48 @@ class TrimPoint:
             ("largest |residual angular acceleration|",
              f"{float(np.max(np.abs(self.angular_acceleration))):.2e}", "rad/s^2"),
         ]
+        if c.turn_rate != 0.0 or self.delta_v != 0.0:
+            rows[5] = ("pitch theta", f"{self.theta * 1e3:.3f}",
+                       f"mrad ({math.degrees(self.theta):.3f} deg)")
+            rows[6:6] = [
+                ("turn rate (to port > 0)", f"{c.turn_rate * 1e3:.3f}",
+                 f"mrad/s ({math.degrees(c.turn_rate):.3f} deg/s)"),
+                ("turn radius", f"{c.turn_radius:.1f}", "m"),
+                ("lateral acceleration V r", f"{c.lateral_acceleration:.3f}",
+                 f"m/s^2 ({c.lateral_acceleration / self.vehicle_params.gravity:.3f} g)"),
+                ("angle of attack alpha", f"{self.alpha * 1e3:.3f}", "mrad"),
+                ("yaw from the velocity (sideslip beta)", f"{self.yaw * 1e3:.3f}",
+                 f"mrad (beta {self.beta * 1e3:.3f} mrad)"),
+                ("body rates p, q, r", ", ".join(f"{w * 1e3:.3f}" for w in self.omega),
+                 "mrad/s"),
+            ]
+            rows.insert(rows.index(next(r for r in rows if r[0] == "thrust")),
+                        ("vertical rudder delta_v", f"{self.delta_v * 1e3:.3f}",
+                         f"mrad ({math.degrees(self.delta_v):.3f} deg)"))
+            rows.insert(rows.index(next(r for r in rows if r[0] == "planing force y")) + 1,
+                        ("planing force z, cavitator force z",
+                         f"{self.planing_force[2]:.3f}, {self.cavitator_force[2]:.3f}", "N"))
         width = max(len(r[0]) for r in rows)
-        lines = [f"trim: straight and level flight (tolerance {ACCELERATION_TOL:g})"]
+        kind = ("straight and level flight" if c.turn_rate == 0.0 else
+                "steady level turn")
+        lines = [f"trim: {kind} (tolerance {ACCELERATION_TOL:g})"]
         lines += [f"  {name:<{width}}  {value:>16}  {unit}" for name, value, unit in rows]
         return "\n".join(lines)
+
+
+def body_velocity(speed: float, theta: float, yaw: float) -> np.ndarray:
+    """Body components of the velocity (speed, 0, 0) along launch x for a body at pitch
+    theta and yaw `yaw` (roll 0): R_LB^T [V, 0, 0]."""
+    ct, st, cy, sy = math.cos(theta), math.sin(theta), math.cos(yaw), math.sin(yaw)
+    return speed * np.array([ct * cy, -st * cy, sy])
+
+
+def body_rate(turn_rate: float, theta: float, yaw: float) -> np.ndarray:
+    """Body components of a rotation `turn_rate` about the launch vertical, for a body at
+    pitch theta (roll 0; the yaw does not enter): R_LB^T [0, r, 0] = r (sin theta,
+    cos theta, 0)."""
+    del yaw  # a rotation about the vertical commutes with the yaw
+    return turn_rate * np.array([math.sin(theta), math.cos(theta), 0.0])
 
 
 def steady_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.ndarray,
@@ -209,11 +307,14 @@ def steady_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.nd
 def _describe(condition: TrimCondition) -> str:
     cavity = (f"cavity {condition.cavity_length:g} m" if condition.cavity_length is not None
               else f"sigma_c {condition.sigma_c:g}")
-    return f"{condition.speed:g} m/s, depth {condition.depth:g} m, {cavity}"
+    turn = (f", turning at {condition.turn_rate:g} rad/s" if condition.turn_rate != 0.0
+            else "")
+    return f"{condition.speed:g} m/s, depth {condition.depth:g} m, {cavity}{turn}"
 
 
 class _Evaluator:
-    """Accelerations of the vehicle in its steady cavity for a trial (theta, delta_h)."""
+    """Accelerations of the vehicle in its steady cavity for a trial (theta, delta_h) and,
+    in a turn, (yaw, delta_v)."""
 
     def __init__(self, condition: TrimCondition, vehicle: VehicleParams,
                  cavity: CavityParams) -> None:
@@ -240,50 +341,52 @@ class _Evaluator:
                 f"cavity pressure below the vapour pressure: the natural cavity is already "
                 f"longer than asked (no ventilated cavity this short)")
 
-    def _state(self, theta: float) -> np.ndarray:
-        v = self.condition.speed
+    def _state(self, theta: float, yaw: float) -> np.ndarray:
         y = np.zeros(13)
         y[1] = -self.condition.depth
-        y[3:6] = (v * math.cos(theta), -v * math.sin(theta), 0.0)
-        y[6:10] = quat_from_euler(0.0, theta, 0.0)
+        y[3:6] = body_velocity(self.condition.speed, theta, yaw)
+        y[6:10] = quat_from_euler(0.0, theta, yaw)
+        y[10:13] = body_rate(self.condition.turn_rate, theta, yaw)
         return y
 
-    def _set(self, theta: float, inputs: VehicleInputs) -> VehicleModel:
+    def _set(self, theta: float, yaw: float, inputs: VehicleInputs) -> VehicleModel:
         m = self.model
         state = m.get_state()
-        state["y"] = self._state(theta)
+        state["y"] = self._state(theta, yaw)
         m.set_state(state)
         m.evaluate(inputs)
         return m
 
-    def cavity(self, theta: float, delta_h: float) -> tuple[np.ndarray, CavityModel, float]:
+    def cavity(self, theta: float, yaw: float, delta_h: float, delta_v: float,
+               ) -> tuple[np.ndarray, CavityModel, float]:
         """(station block (6, K), the cavity model, its mass flow) for the trial pose."""
-        m = self._set(theta, VehicleInputs.no_contact(self.vehicle_params, delta_h=delta_h,
-                                                       sigma=self.sigma_c))
+        m = self._set(theta, yaw, VehicleInputs.no_contact(
+            self.vehicle_params, delta_h=delta_h, delta_v=delta_v, sigma=self.sigma_c))
         p_inf = self.cavity_params.ambient_pressure(float(m.cavitator_position[1]))
         mdot = steady.mass_flow(self.sigma_c, p_inf, self.condition.speed, self.cavity_params)
         block, cav, inside = steady_cavity_for(m, self.cavity_params,
-                                               np.array([0.0, theta, 0.0]), mdot)
+                                               np.array([0.0, theta, yaw]), mdot)
         if not np.all(inside):
             raise NoTrimError(
                 f"the steady cavity ({cav.length:.3f} m) does not reach every body station: "
                 f"the body ({self.vehicle_params.body_length:g} m) sticks out of it")
         return block, cav, mdot
 
-    def accelerations(self, theta: float, delta_h: float,
+    def accelerations(self, theta: float, delta_h: float, yaw: float = 0.0,
+                      delta_v: float = 0.0,
                       ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, CavityModel, float]:
         """(body acceleration, angular acceleration, thrust, stations, cavity, mass flow)
         with the thrust that zeroes the axial acceleration."""
         self.evaluations += 1
-        block, cav, mdot = self.cavity(theta, delta_h)
+        block, cav, mdot = self.cavity(theta, yaw, delta_h, delta_v)
         sigma = cav.sigma_c
-        m = self._set(theta, VehicleInputs.from_stations(delta_h, 0.0, sigma, block.copy(),
-                                                         thrust=0.0))
+        m = self._set(theta, yaw, VehicleInputs.from_stations(delta_h, delta_v, sigma,
+                                                              block.copy(), thrust=0.0))
         # the thrust acts along the body axis through the centre of mass, with no added
         # mass on that axis: a_x is a_x(0) + T / m exactly
         thrust = -self.vehicle_params.mass * float(m.acceleration[0])
-        m = self._set(theta, VehicleInputs.from_stations(delta_h, 0.0, sigma, block.copy(),
-                                                         thrust=thrust))
+        m = self._set(theta, yaw, VehicleInputs.from_stations(delta_h, delta_v, sigma,
+                                                              block.copy(), thrust=thrust))
         return (np.asarray(m.acceleration, dtype=float).copy(),
                 np.asarray(m.angular_acceleration, dtype=float).copy(), thrust, block, cav,
                 mdot)
@@ -320,23 +423,24 @@ pushes the body out of its cavity, where the loads are not defined."""
 
 def _newton(residual: Any, x0: np.ndarray, max_iter: int = 60,
             ) -> tuple[np.ndarray, str]:
-    """Damped Newton on two unknowns with a central-difference Jacobian, each step limited
-    to _MAX_STEP and halved until the residual norm falls."""
+    """Damped Newton with a central-difference Jacobian, each step limited to _MAX_STEP
+    and halved until the residual norm falls."""
     x = x0.copy()
+    n = x.size
     r = residual(x)
     for it in range(max_iter):
         norm = float(np.max(np.abs(r)))
         if norm <= 0.1 * ACCELERATION_TOL:
             return x, f"converged in {it} Newton steps"
-        jac = np.empty((2, 2))
-        for k in range(2):
-            e = np.zeros(2)
+        jac = np.empty((n, n))
+        for k in range(n):
+            e = np.zeros(n)
             e[k] = _JACOBIAN_STEP
             jac[:, k] = (residual(x + e) - residual(x - e)) / (2.0 * _JACOBIAN_STEP)
         try:
             step = -np.linalg.solve(jac, r)
         except np.linalg.LinAlgError:
-            return x, "singular Jacobian (the loads do not depend on pitch and rudder here)"
+            return x, "singular Jacobian (the loads do not depend on the unknowns here)"
         biggest = float(np.max(np.abs(step)))
         if biggest > _MAX_STEP:
             step *= _MAX_STEP / biggest
@@ -352,41 +456,80 @@ def _newton(residual: Any, x0: np.ndarray, max_iter: int = 60,
     return x, f"no convergence in {max_iter} Newton steps"
 
 
+def turn_guess(level: TrimPoint, turn_rate: float) -> tuple[float, float, float, float]:
+    """(theta, delta_h, yaw, delta_v) for a turn from the level trim at the same speed and
+    cavity: the load the body carries, weight plus centripetal force m V r, leans toward
+    the turn's centre by chi = atan(V r / g), and so, roughly, does the tail's contact with
+    the cavity wall: the incidence and the rudder of level flight turned by chi, the rudder
+    scaled with the load. A starting point for the root search only."""
+    g = level.vehicle_params.gravity
+    a_lat = level.condition.speed * turn_rate
+    chi = math.atan2(a_lat, g)
+    load = math.hypot(a_lat, g) / g
+    return (level.theta * math.cos(chi), level.delta_h * load * math.cos(chi),
+            level.theta * math.sin(chi), level.delta_h * load * math.sin(chi))
+
+
 def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
-               cavity: CavityParams | None = None, guess: tuple[float, float] | None = None,
-               max_iter: int = 60) -> TrimPoint:
-    """Steady level flight for `condition` (see the module docstring); NoTrimError when
-    none exists or the search does not converge to ACCELERATION_TOL."""
+               cavity: CavityParams | None = None, guess: tuple[float, ...] | None = None,
+               max_iter: int = 60, lateral: bool | None = None) -> TrimPoint:
+    """Steady level flight or a steady level turn for `condition` (see the module
+    docstring); NoTrimError when none exists or the search does not converge to
+    ACCELERATION_TOL.
+
+    The unknowns are (theta, delta_h) in straight flight and (theta, delta_h, yaw, delta_v)
+    in a turn; `lateral=True` solves for all four in straight flight too (the symmetric
+    answer, yaw = delta_v = 0, is then found rather than assumed). `guess` has as many
+    values as there are unknowns; by default a two-force balance for level flight and the
+    level trim turned toward the turn's centre for a turn (turn_guess)."""
     vp = vehicle if vehicle is not None else VehicleParams()
     cp = cavity if cavity is not None else CavityParams(station_s=tuple(vp.station_s),
                                                         body_length=vp.body_length)
+    lateral = condition.turn_rate != 0.0 if lateral is None else bool(lateral)
     ev = _Evaluator(condition, vp, cp)
-    start = guess if guess is not None else initial_guess(condition, vp, ev.sigma_c)
+    if guess is not None:
+        start = tuple(float(v) for v in guess)
+    elif lateral:
+        level = solve_trim(dataclasses.replace(condition, turn_rate=0.0), vp, cp,
+                           max_iter=max_iter)
+        start = turn_guess(level, condition.turn_rate)
+    else:
+        start = initial_guess(condition, vp, ev.sigma_c)
+    unknowns = 4 if lateral else 2
+    if len(start) != unknowns:
+        names = "theta, delta_h, yaw, delta_v" if lateral else "theta, delta_h"
+        raise ModelInputError(f"guess has {len(start)} values: expected {unknowns} ({names})")
     failures: list[str] = []
 
     def residual(x: np.ndarray) -> np.ndarray:
         try:
-            acc, ang, *_ = ev.accelerations(float(x[0]), float(x[1]))
+            acc, ang, *_ = ev.accelerations(*(float(v) for v in x))
         except ModelValidityError as exc:
             failures.append(str(exc))
-            return np.array([1e3, 1e3])
+            return np.full(unknowns, 1e3)
+        if lateral:
+            return np.array([acc[1], ang[2], acc[2], ang[1]])
         return np.array([acc[1], ang[2]])
 
     x, message = _newton(residual, np.asarray(start, dtype=float), max_iter)
-    theta, delta_h = (float(v) for v in x)
+    theta, delta_h = float(x[0]), float(x[1])
+    yaw, delta_v = (float(x[2]), float(x[3])) if lateral else (0.0, 0.0)
+    kind = "steady level turn" if condition.turn_rate != 0.0 else "steady level flight"
     try:
-        acc, ang, thrust, block, cav, mdot = ev.accelerations(theta, delta_h)
+        acc, ang, thrust, block, cav, mdot = ev.accelerations(theta, delta_h, yaw, delta_v)
     except ModelValidityError as exc:
-        raise NoTrimError(f"no steady level flight at {_describe(condition)}: {exc}") from exc
+        raise NoTrimError(f"no {kind} at {_describe(condition)}: {exc}") from exc
     worst = max(float(np.max(np.abs(acc))), float(np.max(np.abs(ang))))
     if not worst <= ACCELERATION_TOL:
         why = f"; last model error: {failures[-1]}" if failures else ""
+        lateral_text = (f", yaw = {yaw * 1e3:.3f} mrad, delta_v = {delta_v * 1e3:.3f} mrad"
+                        if lateral else "")
         raise NoTrimError(
-            f"no steady level flight found at {_describe(condition)}: the search stopped at "
+            f"no {kind} found at {_describe(condition)}: the search stopped at "
             f"theta = {theta * 1e3:.3f} mrad, "
-            f"delta_h = {delta_h * 1e3:.3f} mrad with residual accelerations "
-            f"{acc[1]:.3g} m/s^2 (normal) and {ang[2]:.3g} rad/s^2 (pitch) "
-            f"({message}){why}")
+            f"delta_h = {delta_h * 1e3:.3f} mrad{lateral_text} with residual accelerations "
+            f"{np.array2string(acc, precision=3)} m/s^2 and "
+            f"{np.array2string(ang, precision=3)} rad/s^2 ({message}){why}")
     m = ev.model
     return TrimPoint(
         condition=condition, theta=theta, delta_h=delta_h, thrust=thrust,
@@ -396,11 +539,12 @@ def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
         planing_moment=np.asarray(m.planing_moment, dtype=float).copy(),
         gravity_force=np.asarray(m.gravity_force, dtype=float).copy(),
         wetted_sections=int(m.wetted_sections),
-        loaded_sections=int(np.count_nonzero(np.asarray(m.section_force_y))),
+        loaded_sections=int(np.count_nonzero(np.hypot(np.asarray(m.section_force_y),
+                                                      np.asarray(m.section_force_z)))),
         section_immersion=np.asarray(m.section_immersion, dtype=float).copy(),
         acceleration=acc, angular_acceleration=ang, stations=block,
         evaluations=ev.evaluations, vehicle_params=ev.vehicle_params,
-        cavity_params=ev.cavity_params)
+        cavity_params=ev.cavity_params, yaw=yaw, delta_v=delta_v)
 
 
 SCHEDULE_DEPTH = 10.0

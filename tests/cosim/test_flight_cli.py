@@ -51,3 +51,18 @@ def test_linearize_writes_the_matrices(tmp_path: Path) -> None:
         assert str(data["cavity"]) == "frozen"
         np.testing.assert_allclose(np.sort_complex(data["eigenvalues"]),
                                    np.sort_complex(np.linalg.eigvals(data["A"])))
+
+
+def test_trim_and_linearize_a_steady_turn() -> None:
+    table = supercav("trim", "--lateral-acceleration", "9.81")
+    assert table.returncode == 0, table.stderr
+    assert "steady level turn" in table.stdout and "vertical rudder delta_v" in table.stdout
+    data = json.loads(supercav("trim", "--turn-rate", "-0.1", "--json").stdout)
+    assert data["turn_rate_rad_s"] == -0.1 and data["delta_v_rad"] < 0.0
+    assert max(abs(a) for a in data["residual_acceleration_m_s2"]) <= data["tolerance"]
+    lin = supercav("linearize", "--turn-rate", "0.14", "--cavity", "frozen")
+    assert lin.returncode == 0, lin.stderr
+    assert "linear model about the steady turn at 0.14 rad/s" in lin.stdout
+    assert "eigenvalue" in lin.stdout
+    both = supercav("trim", "--turn-rate", "0.1", "--lateral-acceleration", "5")
+    assert both.returncode != 0 and "not allowed with" in both.stderr
