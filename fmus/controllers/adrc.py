@@ -18,19 +18,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..common.errors import ModelInputError
-from .eso import EsoParams, ExtendedStateObserver
-from .tracking_differentiator import (
-    TdParams,
-    TrackingDifferentiator,
-    check_finite,
-    check_state,
-    check_step,
-)
+from .base import Controller, state_view
+from .eso import EsoParams, ExtendedStateObserver, one_observer_spelling
+from .tracking_differentiator import TdParams, TrackingDifferentiator
 
 DEFAULT_MAX_DEFLECTION = 0.35
 """Rudder magnitude limit, rad (20 deg): keeps the cavitator inside the small-deflection range
@@ -103,7 +99,7 @@ class AdrcParams:
         object.__setattr__(self, "observer_input_delay", int(delay))
 
 
-class AdrcPitch:
+class AdrcPitch(Controller):
     """Role `pitch`: step(dt, theta_ref=, theta=, omega_z=) -> delta_h [rad].
 
     dt is the time since the previous call, i.e. how long the previous output was held.
@@ -113,19 +109,20 @@ class AdrcPitch:
     """
 
     _name = "AdrcPitch"
+    PARAMS = AdrcParams
+    FLAGS = ("initialized",)
+    PARTS = {"td": ("_td", "v"), "eso": ("_eso", "z")}
+    STATE = ("delta_unlimited",)
+    params: AdrcParams
 
-    def __init__(self, params: AdrcParams | None = None, **overrides: object) -> None:
-        base = params if params is not None else AdrcParams()
-        # wo and betas are two spellings of one parameter: giving one replaces the other.
-        if "betas" in overrides and "wo" not in overrides:
-            overrides["wo"] = None
-        if "wo" in overrides and "betas" not in overrides:
-            overrides["betas"] = None
-        self.params = replace(base, **overrides)
+    @classmethod
+    def _parameters(cls, params: AdrcParams | None, overrides: dict[str, Any]) -> AdrcParams:
+        return super()._parameters(params, one_observer_spelling(overrides))
+
+    def _build(self) -> None:
         p = self.params
         self._td = TrackingDifferentiator(a=p.a_td)
         self._eso = ExtendedStateObserver(wo=p.wo, b0=p.b0)
-        self.reset()
 
     def reset(self) -> None:
         self._td.reset()
@@ -137,10 +134,8 @@ class AdrcPitch:
         self._delta_unlimited = self.params.delta_initial
 
     def step(self, dt: float, *, theta_ref: float, theta: float, omega_z: float) -> float:
-        dt = check_step(self._name, dt)
-        theta_ref = check_finite(self._name, "theta_ref", theta_ref)
-        theta = check_finite(self._name, "theta", theta)
-        omega_z = check_finite(self._name, "omega_z", omega_z)
+        dt, theta_ref, theta, omega_z = self._checked(dt, theta_ref=theta_ref, theta=theta,
+                                                      omega_z=omega_z)
         p = self.params
         if not self._initialized:
             if p.bumpless_start:
@@ -160,9 +155,7 @@ class AdrcPitch:
     def delta_h(self) -> float:
         return self._commands[0]
 
-    @property
-    def delta_unlimited(self) -> float:
-        return self._delta_unlimited
+    delta_unlimited = state_view("delta_unlimited", "the command before the limits, rad")
 
     @property
     def saturated(self) -> bool:
@@ -193,21 +186,13 @@ class AdrcPitch:
         return {"delta_h": self.delta_h, "delta_unlimited": self.delta_unlimited,
                 "v1": self.v1, "v2": self.v2, "z1": self.z1, "z2": self.z2, "z3": self.z3}
 
+    # the commands waiting for the plant: as many as the actuation lags steps, plus one
+    def state_shapes(self) -> dict[str, tuple[int, ...]]:
+        return {**super().state_shapes(), "commands": (self.params.observer_input_delay + 1,)}
+
     def get_state(self) -> dict[str, np.ndarray]:
-        return {
-            "initialized": np.array(self._initialized),
-            "td": self._td.get_state()["v"],
-            "eso": self._eso.get_state()["z"],
-            "commands": np.array(self._commands),
-            "delta_unlimited": np.array(self._delta_unlimited),
-        }
+        return {**super().get_state(), "commands": np.array(self._commands)}
 
     def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        n = self.params.observer_input_delay + 1
-        check_state(self._name, state, {"initialized": (), "td": (2,), "eso": (3,),
-                                        "commands": (n,), "delta_unlimited": ()})
-        self._initialized = bool(state["initialized"])
-        self._td.set_state({"v": state["td"]})
-        self._eso.set_state({"z": state["eso"]})
+        super().set_state(state)
         self._commands = [float(c) for c in np.asarray(state["commands"], dtype=float)]
-        self._delta_unlimited = float(state["delta_unlimited"])

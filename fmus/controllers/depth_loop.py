@@ -26,20 +26,12 @@ loop and speed changes leave.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
-
-import numpy as np
+from dataclasses import dataclass
 
 from ..common.errors import ModelInputError
+from .base import Controller, saturation_view, state_view
 from .pid import AntiWindup, check_anti_windup, default_tracking_time, integral_update
-from .tracking_differentiator import (
-    TdParams,
-    TrackingDifferentiator,
-    check_finite,
-    check_state,
-    check_step,
-)
+from .tracking_differentiator import TdParams, TrackingDifferentiator
 
 DEFAULT_A_TD = 1.15
 """TD fast factor for the depth command, 1/s. The paper gives no value; 1.15 puts the 5 m
@@ -85,7 +77,7 @@ class DepthParams:
         check_anti_windup("DepthParams", self.anti_windup, self.tracking_time)
 
 
-class DepthLoop:
+class DepthLoop(Controller):
     """Role `depth`: step(dt, depth_ref=, depth=, depth_rate=) -> theta_ref [rad].
 
     dt is the time since the previous call. On the first call after reset() the TD starts
@@ -94,14 +86,16 @@ class DepthLoop:
     """
 
     _name = "DepthLoop"
+    PARAMS = DepthParams
+    FLAGS = ("initialized",)
+    PARTS = {"td": ("_td", "v")}
+    STATE = ("integral", "theta", "theta_unlimited", "feedforward", "error")
+    params: DepthParams
 
-    def __init__(self, params: DepthParams | None = None, **overrides: object) -> None:
-        base = params if params is not None else DepthParams()
-        self.params = replace(base, **overrides)
+    def _build(self) -> None:
         p = self.params
         self._tracking_time = default_tracking_time(p.kp, p.ki, p.tracking_time)
         self._td = TrackingDifferentiator(a=p.a_td)
-        self.reset()
 
     def reset(self) -> None:
         self._td.reset()
@@ -118,10 +112,8 @@ class DepthLoop:
         return min(max(theta, -m), m)
 
     def step(self, dt: float, *, depth_ref: float, depth: float, depth_rate: float) -> float:
-        dt = check_step(self._name, dt)
-        depth_ref = check_finite(self._name, "depth_ref", depth_ref)
-        depth = check_finite(self._name, "depth", depth)
-        depth_rate = check_finite(self._name, "depth_rate", depth_rate)
+        dt, depth_ref, depth, depth_rate = self._checked(dt, depth_ref=depth_ref, depth=depth,
+                                                         depth_rate=depth_rate)
         p = self.params
         if not self._initialized:
             if p.bumpless_start:
@@ -139,17 +131,12 @@ class DepthLoop:
         self._error = e
         return self._theta
 
-    @property
-    def theta_ref(self) -> float:
-        return self._theta
-
-    @property
-    def theta_unlimited(self) -> float:
-        return self._theta_unlimited
-
-    @property
-    def saturated(self) -> bool:
-        return self._theta != self._theta_unlimited
+    theta_ref = state_view("theta", "the pitch command, rad")
+    theta_unlimited = state_view("theta_unlimited", "the pitch command before the limit, rad")
+    saturated = saturation_view("theta", "theta_unlimited")
+    integral = state_view("integral", "The integral term -Ki integral(v1 - depth) dt, rad.")
+    feedforward = state_view("feedforward", "the flight-path feed-forward, rad")
+    error = state_view("error", "v1 - depth, m")
 
     @property
     def v1(self) -> float:
@@ -159,38 +146,8 @@ class DepthLoop:
     def v2(self) -> float:
         return self._td.v2
 
-    @property
-    def integral(self) -> float:
-        """The integral term -Ki integral(v1 - depth) dt, rad."""
-        return self._integral
-
-    @property
-    def feedforward(self) -> float:
-        return self._feedforward
-
-    @property
-    def error(self) -> float:
-        """v1 - depth, m."""
-        return self._error
-
     def signals(self) -> dict[str, float]:
         return {"theta_ref": self._theta, "theta_unlimited": self._theta_unlimited,
                 "v1": self.v1, "v2": self.v2, "integral": self._integral,
                 "feedforward": self._feedforward, "error": self._error,
                 "trim_pitch": self.params.trim_pitch}
-
-    _SCALARS = ("integral", "theta", "theta_unlimited", "feedforward", "error")
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        state = {"initialized": np.array(self._initialized), "td": self._td.get_state()["v"]}
-        state.update({k: np.array(getattr(self, "_" + k)) for k in self._SCALARS})
-        return state
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        shapes: dict[str, tuple] = {"initialized": (), "td": (2,)}
-        shapes.update({k: () for k in self._SCALARS})
-        check_state(self._name, state, shapes)
-        self._initialized = bool(state["initialized"])
-        self._td.set_state({"v": state["td"]})
-        for k in self._SCALARS:
-            setattr(self, "_" + k, float(state[k]))

@@ -21,13 +21,14 @@ sampled loop.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..common.errors import ModelInputError
-from .tracking_differentiator import StepCache, check_finite, check_state, check_step
+from .base import Controller, check_finite, check_step, state_view
+from .tracking_differentiator import StepCache
 
 DEFAULT_WO = 150.0
 """Observer bandwidth of the paper, rad/s (beta = 450, 67500, 3375000)."""
@@ -64,6 +65,16 @@ def eso_matrices(wo: float, b0: float, dt: float) -> tuple[np.ndarray, np.ndarra
     return ad, bd, gain
 
 
+def one_observer_spelling(overrides: dict[str, Any]) -> dict[str, Any]:
+    """wo and betas are two spellings of one parameter: overriding one clears the other."""
+    overrides = dict(overrides)
+    if "betas" in overrides and "wo" not in overrides:
+        overrides["wo"] = None
+    if "wo" in overrides and "betas" not in overrides:
+        overrides["betas"] = None
+    return overrides
+
+
 @dataclass(frozen=True)
 class EsoParams:
     """wo: bandwidth, rad/s (None: 150, or derived from betas); b0: input gain; betas:
@@ -92,21 +103,20 @@ class EsoParams:
         object.__setattr__(self, "wo", float(wo))
 
 
-class ExtendedStateObserver:
+class ExtendedStateObserver(Controller):
     """`step(dt, y, u)`: u is the input held over the elapsed dt, y the newest output."""
 
     _name = "ExtendedStateObserver"
+    PARAMS = EsoParams
+    VECTORS = {"z": ("z1", "z2", "z3")}
+    params: EsoParams
 
-    def __init__(self, params: EsoParams | None = None, **overrides: object) -> None:
-        base = params if params is not None else EsoParams()
-        # wo and betas are two spellings of one parameter: giving one replaces the other.
-        if "betas" in overrides and "wo" not in overrides:
-            overrides["wo"] = None
-        if "wo" in overrides and "betas" not in overrides:
-            overrides["betas"] = None
-        self.params = replace(base, **overrides)
+    @classmethod
+    def _parameters(cls, params: EsoParams | None, overrides: dict[str, Any]) -> EsoParams:
+        return super()._parameters(params, one_observer_spelling(overrides))
+
+    def _build(self) -> None:
         self._cache = StepCache(self._coefficients)
-        self.reset()
 
     def _coefficients(self, dt: float) -> tuple[float, ...]:
         ad, bd, gain = eso_matrices(self.params.wo, self.params.b0, dt)
@@ -120,9 +130,7 @@ class ExtendedStateObserver:
         self._z3 = check_finite(self._name, "z3", z3)
 
     def step(self, dt: float, y: float, u: float) -> tuple[float, float, float]:
-        dt = check_step(self._name, dt)
-        y = check_finite(self._name, "y", y)
-        u = check_finite(self._name, "u", u)
+        dt, y, u = self._checked(dt, y=y, u=u)
         a01, a02, a12, bd1, bd2, l1, l2, l3 = self._cache.get(dt)
         z1, z2, z3 = self._z1, self._z2, self._z3
         p1 = z1 + a01 * z2 + a02 * z3 + bd1 * u
@@ -141,22 +149,6 @@ class ExtendedStateObserver:
     def wo(self) -> float:
         return float(self.params.wo)
 
-    @property
-    def z1(self) -> float:
-        return self._z1
-
-    @property
-    def z2(self) -> float:
-        return self._z2
-
-    @property
-    def z3(self) -> float:
-        return self._z3
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {"z": np.array([self._z1, self._z2, self._z3])}
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        check_state(self._name, state, {"z": (3,)})
-        z = np.asarray(state["z"], dtype=float)
-        self._z1, self._z2, self._z3 = float(z[0]), float(z[1]), float(z[2])
+    z1 = state_view("z1", "the estimated output")
+    z2 = state_view("z2", "its estimated rate")
+    z3 = state_view("z3", "the estimated total disturbance")

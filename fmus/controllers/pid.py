@@ -16,15 +16,13 @@ kd > 0 adds that damping explicitly where the plant has none.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Literal
-
-import numpy as np
 
 from ..common.errors import ModelInputError
 from .adrc import DEFAULT_MAX_DEFLECTION, DEFAULT_MAX_RATE, check_limits, limit_command
-from .tracking_differentiator import check_finite, check_state, check_step
+from .base import Controller, saturation_view, state_view
 
 AntiWindup = Literal["clamping", "back_calculation", "none"]
 ANTI_WINDUP_MODES = ("clamping", "back_calculation", "none")
@@ -114,7 +112,7 @@ class PidParams:
             )
 
 
-class PidPitch:
+class PidPitch(Controller):
     """Role `pitch`: step(dt, theta_ref=, theta=, omega_z=) -> delta_h [rad].
 
     dt is the time since the previous call; the integral is a backward rectangle (the
@@ -122,13 +120,13 @@ class PidPitch:
     """
 
     _name = "PidPitch"
+    PARAMS = PidParams
+    STATE = ("integral", "delta", "delta_unlimited", "error")
+    params: PidParams
 
-    def __init__(self, params: PidParams | None = None, **overrides: object) -> None:
-        base = params if params is not None else PidParams()
-        self.params = replace(base, **overrides)
+    def _build(self) -> None:
         p = self.params
         self._tracking_time = default_tracking_time(p.kp, p.ki, p.tracking_time)
-        self.reset()
 
     def reset(self) -> None:
         self._integral = 0.0
@@ -137,10 +135,8 @@ class PidPitch:
         self._error = 0.0
 
     def step(self, dt: float, *, theta_ref: float, theta: float, omega_z: float) -> float:
-        dt = check_step(self._name, dt)
-        theta_ref = check_finite(self._name, "theta_ref", theta_ref)
-        theta = check_finite(self._name, "theta", theta)
-        omega_z = check_finite(self._name, "omega_z", omega_z)
+        dt, theta_ref, theta, omega_z = self._checked(dt, theta_ref=theta_ref, theta=theta,
+                                                      omega_z=omega_z)
         p = self.params
         e = theta_ref - theta
         previous = self._delta
@@ -154,40 +150,12 @@ class PidPitch:
         self._error = e
         return self._delta
 
-    @property
-    def delta_h(self) -> float:
-        return self._delta
-
-    @property
-    def delta_unlimited(self) -> float:
-        return self._delta_unlimited
-
-    @property
-    def saturated(self) -> bool:
-        return self._delta != self._delta_unlimited
-
-    @property
-    def integral(self) -> float:
-        """The integral term ki * integral(e) dt, rad."""
-        return self._integral
-
-    @property
-    def error(self) -> float:
-        return self._error
+    delta_h = state_view("delta", "the rudder command, rad")
+    delta_unlimited = state_view("delta_unlimited", "the command before the limits, rad")
+    saturated = saturation_view("delta", "delta_unlimited")
+    integral = state_view("integral", "The integral term ki * integral(e) dt, rad.")
+    error = state_view("error", "theta_ref - theta, rad")
 
     def signals(self) -> dict[str, float]:
         return {"delta_h": self._delta, "delta_unlimited": self._delta_unlimited,
                 "integral": self._integral, "error": self._error}
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {"integral": np.array(self._integral), "delta": np.array(self._delta),
-                "delta_unlimited": np.array(self._delta_unlimited),
-                "error": np.array(self._error)}
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        check_state(self._name, state, {k: () for k in
-                                        ("integral", "delta", "delta_unlimited", "error")})
-        self._integral = float(state["integral"])
-        self._delta = float(state["delta"])
-        self._delta_unlimited = float(state["delta_unlimited"])
-        self._error = float(state["error"])

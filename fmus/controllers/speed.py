@@ -39,17 +39,14 @@ loop. Discrete form: at each step the lag advances over the time its command was
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
-
-import numpy as np
+from dataclasses import dataclass
 
 from ..cavity import correlations
 from ..common import constants as c
 from ..common.errors import ModelInputError
 from ..vehicle.forces import cavitator_drag_coefficient
+from .base import Controller, saturation_view, state_view
 from .pid import AntiWindup, check_anti_windup, default_tracking_time, integral_update
-from .tracking_differentiator import check_finite, check_state, check_step
 
 DESIGN_SPEED = c.SPEED_NOMINAL
 """m/s: the commanded speed of every scenario, the design's linearisation point."""
@@ -176,29 +173,22 @@ class SpeedParams:
         return self.kp * self.zero
 
 
-class SpeedHold:
+class SpeedHold(Controller):
     """Role `speed`: PI with feed-forward on the speed error, saturation, thrust lag."""
 
     _name = "SpeedHold"
+    PARAMS = SpeedParams
+    STATE = ("thrust", "command", "command_unlimited", "integral", "feedforward", "error")
+    params: SpeedParams
 
-    def __init__(self, params: SpeedParams | None = None, **overrides: object) -> None:
-        base = params if params is not None else SpeedParams()
-        self.params = replace(base, **overrides)
+    def _build(self) -> None:
         p = self.params
         self._tracking_time = default_tracking_time(p.kp, p.ki, p.tracking_time)
-        self.reset()
 
     def reset(self) -> None:
         """Back to the state after construction: at rest at the design point, level."""
         self.start(speed=DESIGN_SPEED, speed_command=DESIGN_SPEED, sigma=DESIGN_SIGMA,
                    theta=0.0)
-
-    def _check(self, speed: float, speed_command: float, sigma: float,
-               theta: float) -> tuple[float, float, float, float]:
-        owner = self._name
-        return (check_finite(owner, "speed", speed),
-                check_finite(owner, "speed_command", speed_command),
-                check_finite(owner, "sigma", sigma), check_finite(owner, "theta", theta))
 
     def _limit(self, thrust: float) -> float:
         return min(max(thrust, self.params.min_thrust), self.params.max_thrust)
@@ -216,7 +206,8 @@ class SpeedHold:
     def start(self, *, speed: float, speed_command: float, sigma: float,
               theta: float) -> float:
         """Start at the equilibrium of the initial state (module doc); returns the thrust."""
-        speed, speed_command, sigma, theta = self._check(speed, speed_command, sigma, theta)
+        speed, speed_command, sigma, theta = self._inputs(
+            speed=speed, speed_command=speed_command, sigma=sigma, theta=theta)
         p = self.params
         self._thrust = self._limit(self.steady_thrust(speed, sigma, theta))
         self._error = speed_command - speed
@@ -228,8 +219,8 @@ class SpeedHold:
 
     def step(self, dt: float, *, speed: float, speed_command: float, sigma: float,
              theta: float) -> float:
-        dt = check_step(self._name, dt)
-        speed, speed_command, sigma, theta = self._check(speed, speed_command, sigma, theta)
+        dt, speed, speed_command, sigma, theta = self._checked(
+            dt, speed=speed, speed_command=speed_command, sigma=sigma, theta=theta)
         p = self.params
         # the thrust over the interval its command was held (exact for a held command)
         self._thrust += (1.0 - math.exp(-dt / p.time_constant)) * (self._command - self._thrust)
@@ -242,49 +233,16 @@ class SpeedHold:
         self._error = e
         return self._thrust
 
-    @property
-    def thrust(self) -> float:
-        """The propulsion's thrust now, N (the lag's output)."""
-        return self._thrust
-
-    @property
-    def command(self) -> float:
-        """The limited thrust command, N."""
-        return self._command
-
-    @property
-    def command_unlimited(self) -> float:
-        return self._command_unlimited
-
-    @property
-    def saturated(self) -> bool:
-        return self._command != self._command_unlimited
-
-    @property
-    def integral(self) -> float:
-        """The integral term, N."""
-        return self._integral
-
-    @property
-    def feedforward(self) -> float:
-        return self._feedforward
-
-    @property
-    def error(self) -> float:
-        """speed_command - speed, m/s."""
-        return self._error
+    thrust = state_view("thrust", "The propulsion's thrust now, N (the lag's output).")
+    command = state_view("command", "The limited thrust command, N.")
+    command_unlimited = state_view("command_unlimited", "The thrust command before the "
+                                   "limits, N.")
+    saturated = saturation_view("command", "command_unlimited")
+    integral = state_view("integral", "The integral term, N.")
+    feedforward = state_view("feedforward", "The steady thrust at the command, N.")
+    error = state_view("error", "speed_command - speed, m/s.")
 
     def signals(self) -> dict[str, float]:
         return {"thrust": self._thrust, "command": self._command,
                 "command_unlimited": self._command_unlimited, "integral": self._integral,
                 "feedforward": self._feedforward, "error": self._error}
-
-    _SCALARS = ("thrust", "command", "command_unlimited", "integral", "feedforward", "error")
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {k: np.array(getattr(self, "_" + k)) for k in self._SCALARS}
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        check_state(self._name, state, {k: () for k in self._SCALARS})
-        for k in self._SCALARS:
-            setattr(self, "_" + k, float(state[k]))

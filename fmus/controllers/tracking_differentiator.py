@@ -1,4 +1,4 @@
-"""Second-order linear tracking differentiator (paper Eq. 29) and shared input checks.
+"""Second-order linear tracking differentiator (paper Eq. 29).
 
 Continuous form, with r the command and a the fast factor:
 
@@ -13,47 +13,18 @@ of r over each step, so it is stable and overshoot-free at any step size.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..common.errors import ModelInputError
+from .base import Controller, check_finite, check_step, state_view
+from .base import check_state as check_state  # the input and state checks, importable here too
 
 _CACHE_SIZE = 16
 """Discrete matrices kept per controller; a master rarely uses more than a few step sizes,
 and the bound keeps an adaptive master from growing the cache without limit."""
-
-
-def check_step(owner: str, dt: float) -> float:
-    """Return dt as float, or raise ModelInputError unless it is finite and > 0."""
-    value = float(dt)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ModelInputError(f"{owner}: step size dt = {value!r} s must be finite and > 0")
-    return value
-
-
-def check_finite(owner: str, name: str, value: float) -> float:
-    """Return value as float, or raise ModelInputError naming the input if not finite."""
-    out = float(value)
-    if not math.isfinite(out):
-        raise ModelInputError(f"{owner}: input {name} = {out!r} is not finite")
-    return out
-
-
-def check_state(owner: str, state: Mapping[str, np.ndarray], shapes: Mapping[str, tuple]) -> None:
-    """Raise ValueError unless `state` has exactly the keys and shapes of `shapes`."""
-    missing = set(shapes) - set(state)
-    extra = set(state) - set(shapes)
-    if missing or extra:
-        raise ValueError(
-            f"{owner}: state keys do not match (missing {sorted(missing)}, "
-            f"unexpected {sorted(extra)})"
-        )
-    for key, shape in shapes.items():
-        got = np.shape(state[key])
-        if got != shape:
-            raise ValueError(f"{owner}: state[{key!r}] has shape {got}, expected {shape}")
 
 
 class StepCache:
@@ -105,16 +76,16 @@ class TdParams:
             raise ModelInputError(f"TdParams: fast factor a = {self.a!r} must be finite and > 0")
 
 
-class TrackingDifferentiator:
+class TrackingDifferentiator(Controller):
     """Linear TD; `step(dt, r)` advances by dt with r held and returns (v1, v2)."""
 
     _name = "TrackingDifferentiator"
+    PARAMS = TdParams
+    VECTORS = {"v": ("v1", "v2")}
+    params: TdParams
 
-    def __init__(self, params: TdParams | None = None, **overrides: float) -> None:
-        base = params if params is not None else TdParams()
-        self.params = replace(base, **overrides)
+    def _build(self) -> None:
         self._cache = StepCache(self._coefficients)
-        self.reset()
 
     def _coefficients(self, dt: float) -> tuple[float, float, float, float]:
         ad, _ = td_matrices(self.params.a, dt)
@@ -126,8 +97,7 @@ class TrackingDifferentiator:
         self._v2 = check_finite(self._name, "v2", v2)
 
     def step(self, dt: float, r: float) -> tuple[float, float]:
-        dt = check_step(self._name, dt)
-        r = check_finite(self._name, "r", r)
+        dt, r = self._checked(dt, r=r)
         a11, a12, a21, a22 = self._cache.get(dt)
         v1, v2 = self._v1, self._v2
         # Written in the error v1 - r: the same map as Ad x + Bd r (Bd = (I - Ad) [1, 0]^T)
@@ -141,18 +111,5 @@ class TrackingDifferentiator:
         """The discrete (Ad, Bd) used for step size dt (for inspection and tests)."""
         return td_matrices(self.params.a, check_step(self._name, dt))
 
-    @property
-    def v1(self) -> float:
-        return self._v1
-
-    @property
-    def v2(self) -> float:
-        return self._v2
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {"v": np.array([self._v1, self._v2])}
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        check_state(self._name, state, {"v": (2,)})
-        v = np.asarray(state["v"], dtype=float)
-        self._v1, self._v2 = float(v[0]), float(v[1])
+    v1 = state_view("v1", "the filtered command")
+    v2 = state_view("v2", "its rate")

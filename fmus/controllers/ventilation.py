@@ -17,18 +17,15 @@ the schedule and leaves the PI the model error.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal
-
-import numpy as np
 
 from ..cavity import correlations
 from ..cavity.leakage import reentrant_jet_flow
 from ..common import constants as c
 from ..common.errors import ModelInputError
+from .base import Controller, check_finite, check_step, saturation_view, state_view
 from .pid import AntiWindup, check_anti_windup, default_tracking_time, integral_update
-from .tracking_differentiator import check_finite, check_state, check_step
 
 LeakageArea = Literal["mid_section", "cavitator"]
 
@@ -82,12 +79,13 @@ def steady_ventilation_flow(depth: float, speed: float, cavity_length: float,
     return max(p_gas, 0.0) * leakage / (c.R_AIR * c.T_GAS)
 
 
-class ConstantVentilation:
-    """Fixed mass flow; the inputs are checked but unused."""
+class ConstantVentilation(Controller):
+    """Fixed mass flow; the inputs are checked but unused. No state."""
 
     _name = "ConstantVentilation"
 
     def __init__(self, mass_flow: float = DEFAULT_CONSTANT_FLOW) -> None:
+        # one number, not a parameter dataclass
         if not (math.isfinite(mass_flow) and mass_flow >= 0.0):
             raise ModelInputError(f"{self._name}: mass_flow = {mass_flow!r} must be >= 0")
         self.mass_flow = float(mass_flow)
@@ -103,12 +101,6 @@ class ConstantVentilation:
 
     def signals(self) -> dict[str, float]:
         return {"mass_flow": self.mass_flow}
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {}
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        check_state(self._name, state, {})
 
 
 @dataclass(frozen=True)
@@ -143,20 +135,20 @@ class PiVentParams:
         check_anti_windup("PiVentParams", self.anti_windup, self.tracking_time)
 
 
-class PiVentilation:
+class PiVentilation(Controller):
     """mass_flow = clamp(ff + kp e + ki int(e) dt, 0, max_flow), e = L_ref - L.
 
     A cavity shorter than the reference (e > 0) needs more gas, hence the plus signs.
     """
 
     _name = "PiVentilation"
+    PARAMS = PiVentParams
+    STATE = ("integral", "flow", "flow_unlimited", "feedforward", "error")
+    params: PiVentParams
 
-    def __init__(self, params: PiVentParams | None = None, **overrides: object) -> None:
-        base = params if params is not None else PiVentParams()
-        self.params = replace(base, **overrides)
+    def _build(self) -> None:
         p = self.params
         self._tracking_time = default_tracking_time(p.kp, p.ki, p.tracking_time)
-        self.reset()
 
     def reset(self) -> None:
         # before the first step the output is the integral's initial value, so that a
@@ -188,43 +180,14 @@ class PiVentilation:
         self._error = e
         return self._flow
 
-    @property
-    def mass_flow(self) -> float:
-        return self._flow
-
-    @property
-    def flow_unlimited(self) -> float:
-        return self._flow_unlimited
-
-    @property
-    def saturated(self) -> bool:
-        return self._flow != self._flow_unlimited
-
-    @property
-    def integral(self) -> float:
-        """The integral term, kg/s."""
-        return self._integral
-
-    @property
-    def feedforward(self) -> float:
-        return self._feedforward
-
-    @property
-    def error(self) -> float:
-        """cavity_length_ref - cavity_length, m."""
-        return self._error
+    mass_flow = state_view("flow", "The air mass flow, kg/s.")
+    flow_unlimited = state_view("flow_unlimited", "The flow before the limits, kg/s.")
+    saturated = saturation_view("flow", "flow_unlimited")
+    integral = state_view("integral", "The integral term, kg/s.")
+    feedforward = state_view("feedforward", "The steady flow of the reference, kg/s.")
+    error = state_view("error", "cavity_length_ref - cavity_length, m.")
 
     def signals(self) -> dict[str, float]:
         return {"mass_flow": self._flow, "flow_unlimited": self._flow_unlimited,
                 "integral": self._integral, "feedforward": self._feedforward,
                 "error": self._error}
-
-    _SCALARS = ("integral", "flow", "flow_unlimited", "feedforward", "error")
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        return {k: np.array(getattr(self, "_" + k)) for k in self._SCALARS}
-
-    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
-        check_state(self._name, state, {k: () for k in self._SCALARS})
-        for k in self._SCALARS:
-            setattr(self, "_" + k, float(state[k]))

@@ -13,6 +13,7 @@ from fmus.controllers.adrc import AdrcPitch
 from fmus.controllers.depth_loop import DepthLoop
 from fmus.controllers.eso import ExtendedStateObserver
 from fmus.controllers.pid import PidPitch
+from fmus.controllers.speed import SpeedHold
 from fmus.controllers.tracking_differentiator import TrackingDifferentiator
 from fmus.controllers.ventilation import ConstantVentilation, PiVentilation
 
@@ -34,6 +35,11 @@ def _vent_inputs(rng: np.random.Generator) -> dict[str, float]:
             "cavity_length": rng.uniform(0.5, 3.0), "cavity_length_ref": 1.8}
 
 
+def _speed_inputs(rng: np.random.Generator) -> dict[str, float]:
+    return {"speed": rng.uniform(60.0, 80.0), "speed_command": 70.0,
+            "sigma": rng.uniform(0.02, 0.05), "theta": rng.uniform(-0.1, 0.1)}
+
+
 # Inputs are wild on purpose, so that limits, clamping and back-calculation all engage.
 CASES: dict[str, tuple[Callable[[], object], Callable]] = {
     "adrc": (AdrcPitch, _pitch_inputs),
@@ -46,6 +52,9 @@ CASES: dict[str, tuple[Callable[[], object], Callable]] = {
     "vent_pi_ff": (lambda: PiVentilation(feedforward=True, anti_windup="back_calculation",
                                          max_flow=0.05), _vent_inputs),
     "vent_const": (ConstantVentilation, _vent_inputs),
+    "speed": (SpeedHold, _speed_inputs),
+    "speed_backcalc": (lambda: SpeedHold(anti_windup="back_calculation", max_thrust=2100.0),
+                       _speed_inputs),
 }
 
 
@@ -94,7 +103,7 @@ def test_state_is_a_copy(case: str) -> None:
     assert all(np.array_equal(ctrl.get_state()[k], before[k]) for k in before)
 
 
-@pytest.mark.parametrize("case", ["adrc", "pid", "depth", "vent_pi"])
+@pytest.mark.parametrize("case", ["adrc", "pid", "depth", "vent_pi", "speed"])
 def test_wrong_state_is_rejected(case: str) -> None:
     ctrl = CASES[case][0]()
     state = ctrl.get_state()
