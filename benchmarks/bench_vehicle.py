@@ -1,17 +1,22 @@
-"""Microseconds per VehicleModel.advance(1e-4) (one RK4 step) with planing active.
+"""Microseconds per Vehicle internal step (1e-4 s) in-process, compiled kernel and numpy.
 
-    python benchmarks/bench_vehicle.py [--calls N] [--repeat R]
+    python benchmarks/bench_vehicle.py [--calls N] [--repeat R] [--wetted 0,4,8,20]
+
+One "step" is what the Vehicle FMU's doStep does for a 1e-4 s communication step: take
+new inputs, integrate one RK4 step, produce the outputs. Two rows per wetted count:
+
+- model: `VehicleModel.advance(1e-4, inputs)` then `output_vector()` and
+  `section_state()`, the inputs a packed (6, K) block (VehicleInputs.from_stations) whose
+  values change at every call, as the cavity's do in a co-simulation;
+- fmu: the Vehicle slave class itself, in-process (no FMI C layer): the station inputs
+  written into its storage, then `do_step(t, 1e-4)` (input range check, the model's
+  advance, the outputs written back to the storage).
 
 The cavity is a straight cylinder (fmus/vehicle/synthetic.py) tilted against the body so
-that a chosen number of the 20 stations are wetted. The inputs change at every call, as in
-a co-simulation where the cavity sends new geometry each macro step, so nothing carries
-over between calls. Columns: advance() with the six station arrays as separate inputs;
-with them packed in one (6, K) block (VehicleInputs.from_stations, what an FMU wrapper
-can hand over); packed plus reading every output, as a wrapper does after each step; and,
-for comparison, advance(1e-3) (ten RK4 steps on one set of inputs) per 1e-4 of simulated
-time, where the per-call preparation of the planing coefficients is shared.
-Each figure is the best of R runs of N calls: other processes on the machine only ever
-slow a run down. The first line calibrates the machine (one small numpy ufunc call).
+that a chosen number of the 20 stations are wetted. Each figure is the best of R runs of
+N calls (other processes on the machine only ever slow a run down); compiled and numpy
+runs interleave, and the ratio is taken between figures of the same run. The first line
+calibrates the machine (one small numpy ufunc call).
 """
 
 from __future__ import annotations
@@ -34,10 +39,12 @@ from fmus.vehicle.params import STATION_FIELDS, VehicleInputs, VehicleParams  # 
 from fmus.vehicle.synthetic import straight_cavity_inputs  # noqa: E402
 
 N_VARIANTS = 16
+H = 1e-4
 
 
-def inputs_for(params: VehicleParams, n_wet: int, packed: bool) -> list[VehicleInputs]:
-    """N_VARIANTS slightly different input sets with n_wet wetted stations each."""
+def station_blocks(params: VehicleParams, n_wet: int) -> list[tuple[float, np.ndarray]]:
+    """N_VARIANTS slightly different (delta_h, (6, K) station block) with n_wet wetted
+    stations each."""
     alpha = 0.01
     v = np.array([70.0 * math.cos(alpha), -70.0 * math.sin(alpha), 0.0])
     r = quat_to_rotation(quat_from_euler(0.0, alpha, 0.0))
@@ -53,10 +60,7 @@ def inputs_for(params: VehicleParams, n_wet: int, packed: bool) -> list[VehicleI
             g = straight_cavity_inputs(params, np.zeros(3), r, v, np.zeros(3), radius,
                                        np.array([0.0, yc, 0.0]), np.array([1.0, 0.0, 0.0]),
                                        radius_rate=-0.01 * i, delta_h=0.01)
-        if packed:
-            block = np.stack([getattr(g, name) for name in STATION_FIELDS])
-            g = VehicleInputs.from_stations(g.delta_h, g.delta_v, g.sigma, block)
-        out.append(g)
+        out.append((0.01 + 1e-4 * i, np.stack([getattr(g, name) for name in STATION_FIELDS])))
     return out
 
 
@@ -70,51 +74,98 @@ def best_of(fn: Callable[[], None], calls: int, repeat: int) -> float:
     return best
 
 
-def bench(params: VehicleParams, n_wet: int, calls: int, repeat: int, packed: bool,
-          read_outputs: bool, duration: float = 1e-4) -> tuple[float, int]:
-    variants = inputs_for(params, n_wet, packed)
-    model = VehicleModel(params)
-    model.initialize(variants[0])
-    model.advance(1e-4, variants[0])
-    wet = model.wetted_sections
+def model_step(params: VehicleParams, n_wet: int, kernels: str) -> tuple[Callable, int]:
+    variants = station_blocks(params, n_wet)
+    block = variants[0][1].copy()
+    inputs = VehicleInputs.from_stations(variants[0][0], 0.0, 0.0, block)
+    model = VehicleModel(params, kernels=kernels)
+    model.initialize(inputs)
+    model.advance(H, inputs)
+    wet = model.section_state()[1]
     counter = [0]
 
     def step() -> None:
         i = counter[0] = counter[0] + 1
-        if i * duration >= 0.04:  # stay near the initial pose, where the stations are wet
+        if i >= 400:  # stay near the initial pose, where the stations are wet
             counter[0] = 0
-            model.initialize(variants[0])
-        model.advance(duration, variants[i % N_VARIANTS])
-        if read_outputs:
-            model.outputs()
+            model.initialize(inputs)
+        inputs.delta_h, block[:] = variants[i % N_VARIANTS]
+        model.advance(H, inputs)
+        model.output_vector()
+        model.section_state()
 
-    return best_of(step, calls, repeat) * 1e-4 / duration, wet
+    return step, wet
+
+
+def fmu_step(params: VehicleParams, n_wet: int, kernels: str) -> Callable:
+    """The Vehicle slave, in-process; kernels through SUPERCAV_KERNELS as an FMU reads it."""
+    from fmus.common import native
+    from fmus.vehicle.vehicle_fmu import Vehicle
+
+    before = os.environ.get(native.MODE_ENV)
+    os.environ[native.MODE_ENV] = kernels
+    try:
+        slave = Vehicle(instance_name="bench")
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+    finally:
+        if before is None:
+            del os.environ[native.MODE_ENV]
+        else:
+            os.environ[native.MODE_ENV] = before
+    if slave.model.kernels != kernels:
+        raise RuntimeError(f"the Vehicle slave runs {slave.model.kernels}, not {kernels}")
+    variants = station_blocks(params, n_wet)
+    first = slave.blocks["station[{}].radius"].start
+    stations = slave.real[first:first + variants[0][1].size].reshape(variants[0][1].shape)
+    vr_dh = slave.vr["delta_h"]
+    stations[:] = variants[0][1]
+    t = [0.0, 0]
+    state = slave._get_fmu_state()
+
+    def step() -> None:
+        i = t[1] = t[1] + 1
+        if i >= 400:
+            t[1] = 0
+            slave._set_fmu_state(state)
+            t[0] = 0.0
+        slave.real[vr_dh], stations[:] = variants[i % N_VARIANTS]
+        if not slave.do_step(t[0], H):
+            raise RuntimeError("do_step failed")
+        t[0] += H
+
+    return step
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--wetted", default="0,4,8,20")
     args = ap.parse_args()
     a, b, o = np.random.rand(20), np.random.rand(20), np.empty(20)
     cal = best_of(lambda: np.multiply(a, b, out=o), 20000, args.repeat)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"calibration: np.multiply(out=) on 20 floats {cal:.2f} us; load average {load:.2f} "
           f"on {os.cpu_count()} cores")
-    print("VehicleModel.advance(1e-4) = one RK4 step, new inputs every call, best of "
-          f"{args.repeat} x {args.calls} calls")
-    print(f"{'law':12s} {'wetted':>6s} {'separate us':>12s} {'packed us':>10s} "
-          f"{'+outputs us':>12s} {'1e-3 calls':>11s}")
-    for law in ("paryshev", "logvinovich"):
-        params = VehicleParams(planing_law=law)
-        for n_wet in ((0, 4, 8, 20) if law == "paryshev" else (8,)):
-            t_sep, wet = bench(params, n_wet, args.calls, args.repeat, False, False)
-            t_pk, _ = bench(params, n_wet, args.calls, args.repeat, True, False)
-            t_out, _ = bench(params, n_wet, max(args.calls // 4, 1), args.repeat, True, True)
-            t_long, _ = bench(params, n_wet, max(args.calls // 10, 1), args.repeat, True, False,
-                              1e-3)
-            print(f"{law:12s} {wet:6d} {t_sep:12.1f} {t_pk:10.1f} {t_out:12.1f} "
-                  f"{t_long:11.1f}")
+    print(f"one Vehicle internal step of {H:g} s (inputs in, RK4 step, outputs out), us, "
+          f"best of {args.repeat} x {args.calls} calls")
+    print(f"{'path':6s} {'wetted':>6s} {'compiled':>9s} {'numpy':>9s} {'ratio':>7s}")
+    params = VehicleParams()
+    for n_wet in (int(w) for w in args.wetted.split(",")):
+        fast, wet = model_step(params, n_wet, "compiled")
+        slow, _ = model_step(params, n_wet, "numpy")
+        ffast, fslow = fmu_step(params, n_wet, "compiled"), fmu_step(params, n_wet, "numpy")
+        slow_calls = max(args.calls // 10, 20)
+        tf = ts = tff = tfs = math.inf
+        for _ in range(args.repeat):  # interleaved
+            tf = min(tf, best_of(fast, args.calls, 1))
+            ts = min(ts, best_of(slow, slow_calls, 1))
+            tff = min(tff, best_of(ffast, args.calls, 1))
+            tfs = min(tfs, best_of(fslow, slow_calls, 1))
+        print(f"{'model':6s} {wet:6d} {tf:9.1f} {ts:9.1f} {ts / tf:7.1f}")
+        print(f"{'fmu':6s} {wet:6d} {tff:9.1f} {tfs:9.1f} {tfs / tff:7.1f}")
 
 
 if __name__ == "__main__":

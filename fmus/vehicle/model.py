@@ -1,14 +1,28 @@
-"""6-DOF model of the supercavitating vehicle (paper Section 2.2), plain numpy.
+"""6-DOF model of the supercavitating vehicle (paper Section 2.2): the numpy reference and
+its compiled step.
 
-Loads: weight (Eqs. 5-6), cavitator (Eqs. 7-10), planing of the wetted afterbody sections
-(Eqs. 12-15, Paryshev, or the steady Logvinovich law), optional axial thrust. Equations of
-motion about the centre of mass (Eqs. 16-17), quaternion attitude, fixed-step RK4.
+Loads (docs/physics.md §6-7): weight (Eqs. 5-6), cavitator (Eqs. 7-10), planing of the
+wetted afterbody (Eqs. 12-15, Paryshev, integrated over the wetted length or per section;
+or the steady Logvinovich law), axial thrust. Equations of motion about the centre of mass
+(Eqs. 16-17, docs/physics.md §8) with the planing added mass in the mass matrix,
+quaternion attitude, fixed-step RK4 at dt.
 
 advance(duration, inputs) holds the inputs over `duration` (an integer number of internal
-steps dt). The cavity geometry enters only through the inputs, so within one advance the
-planing coefficients are fixed: they are computed once (ParyshevForm.prepare) and every
-RK4 stage evaluates a quadratic form. Outputs are computed on demand from the current state
-and the last inputs, by the readable reference functions (forces.py, planing.py).
+steps dt). The cavity enters only through the inputs, so each advance first turns them
+into the points where the planing force acts and the added-mass matrix (`_prepare`, from
+planing.py), then integrates (`_derivative`, `_integrate`). Outputs are functions of the
+current state and the last inputs (`_loads`, `_outputs`).
+
+Two implementations of one step, the same equations:
+- this module with forces.py, planing.py, rigid_body.py and attitude.py: the reference,
+  written to be read, which every option runs;
+- csrc/dynamics.c, one C function that does a whole advance for the default planing law
+  (Paryshev, integrated over the wetted length, either planing frame, either thrust mode,
+  any body profile): the preparation from the station inputs, the RK4 steps and the
+  outputs of output_vector() and section_state(). The tests hold it to the reference
+  within a stated tolerance (tests/fmus/vehicle/test_kernel.py); the other planing laws
+  run the reference. outputs(), the per-section outputs and state_derivative() are
+  always the reference's (they are not on the per-step path).
 
 Frames, signs and names: docs/conventions.md; equations and choices: docs/vehicle.md.
 """
@@ -17,65 +31,116 @@ from __future__ import annotations
 
 import ctypes
 import math
-import struct
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..common import blas, native
+from ..common import native
 from ..common.errors import ModelInputError, ModelValidityError
 from ..common.state_copy import CopiedByState
 from . import forces
 from . import planing as pl
-from .attitude import quat_from_euler
+from .attitude import euler_from_rotation, quat_from_euler, quat_rate, quat_to_rotation
 from .body import gradient_matrices, profile_radius, profile_slope
 from .params import STATION_FIELDS, VehicleInputs, VehicleParams
-from .rigid_body import inverse4
+from .rigid_body import (
+    N_STATE,
+    OMEGA,
+    QUAT,
+    VEL,
+    newton_euler_rhs,
+    normalized_quaternion,
+    rk4_step,
+    solve_accelerations,
+)
 
 _DURATION_RTOL = 1e-9
 _SCALAR_INPUTS = ("delta_h", "delta_v", "sigma", "thrust")
+_PLANE = np.array([1, 2, 4, 5])  # (vy, vz, wy, wz) in (v, w): where the added mass acts
 
 KERNEL_NAME = "vehicle"
 KERNEL_SOURCES = Path(__file__).resolve().parent / "csrc"
-# csrc/dynamics.c's constants: _rhs_constants (29), the step, the form and its
-# coefficients, the outputs' own
-_RK4_CONSTANTS = 68
-_RK4_STEP = slice(29, 33)  # h, h / 2, h / 6, form (0 none, 1 Paryshev, 2 Logvinovich)
-_RK4_PARYSHEV = slice(33, 53)  # conv (8), k_vx (4), k_vx2 (4), ax (4)
-_RK4_LOGVINOVICH = slice(53, 61)  # x, cy, sy, c0, c1, r0, r1, coef
-_RK4_OUTPUTS = slice(61, 68)  # Cx, rho, cavitator area, -m g, jx, jy, jz
-_PACK_CONSTANTS = struct.Struct(f"={_RK4_CONSTANTS}d")
-_NO_PARYSHEV = (0.0,) * (_RK4_PARYSHEV.stop - _RK4_PARYSHEV.start)
-_NO_LOGVINOVICH = (0.0,) * (_RK4_LOGVINOVICH.stop - _RK4_LOGVINOVICH.start)
-_NO_FORM = _NO_PARYSHEV + _NO_LOGVINOVICH
+
+# vehicle_step's return codes (csrc/dynamics.c)
+_OK, _BLEW_UP, _BAD_INPUT, _INVALID = 0, 1, 2, 3
 
 
-@dataclass
+class _KernelModel(ctypes.Structure):
+    """csrc/dynamics.c's `vehicle_model`: the constants of one model and its arrays."""
+
+    _p = ctypes.c_void_p
+    _fields_ = [(name, ctypes.c_double) for name in (
+        "mass", "jx", "jy", "jz", "gravity", "rho", "xc", "cavitator_area", "cx0", "dt",
+        "cg_s")] + [(name, ctypes.c_int64) for name in (
+            "cancel_drag", "water_plane", "n_stations", "n_sub", "n_knots")] + [
+        (name, ctypes.c_void_p) for name in (
+            "station_s", "station_rb", "stencil", "d1", "d2", "d_samples", "rb_samples",
+            "knots_s", "knots_r", "points")]
+
+
 class _Kernel:
-    """The compiled kernel of one model: its functions, the arrays they read and write,
-    and their arguments (addresses taken once)."""
+    """The compiled step bound to one model: its function, the constants and arrays it
+    reads (kept alive here), the input staging arrays and the outputs."""
 
-    rk4: Callable[..., int]
-    outputs: Callable[..., None]
-    work: np.ndarray
-    state: np.ndarray
-    out: np.ndarray
-    consts: np.ndarray
-    done: np.ndarray
-    rk4_args: tuple
-    output_args: tuple
+    def __init__(self, lib: ctypes.CDLL, model: VehicleModel) -> None:
+        p = model.params
+        k = model.n_stations
+        quad = model._quad
+        size = lib.vehicle_model_size
+        size.argtypes, size.restype = (), ctypes.c_int64
+        if size() != ctypes.sizeof(_KernelModel):
+            raise RuntimeError("csrc/dynamics.c's vehicle_model and model.py's _KernelModel "
+                               "differ")
+        # the three-point stencils of body.gradient_matrices, row by row
+        first = np.array([min(max(i - 1, 0), max(k - 3, 0)) for i in range(k)], dtype=np.int64)
+        d1, d2 = gradient_matrices(model.station_s)
+        cols = first[:, None] + np.arange(3)[None, :]
+        inside = cols < k
+        cols = np.minimum(cols, k - 1)
+        w1 = np.where(inside, np.take_along_axis(d1, cols, 1), 0.0)
+        w2 = np.where(inside, np.take_along_axis(d2, cols, 1), 0.0)
+        ks, kr = p.profile_knots()
+        self.arrays = {
+            "station_s": np.ascontiguousarray(model.station_s, dtype=float),
+            "station_rb": np.ascontiguousarray(model.body_radius, dtype=float),
+            "stencil": first, "d1": np.ascontiguousarray(w1), "d2": np.ascontiguousarray(w2),
+            "d_samples": np.ascontiguousarray(quad.d_samples),
+            "rb_samples": np.ascontiguousarray(quad.rb_samples),
+            "knots_s": np.ascontiguousarray(ks, dtype=float),
+            "knots_r": np.ascontiguousarray(kr, dtype=float),
+            "points": np.zeros((2 * quad.n_sub * k, lib.vehicle_point_fields())),
+        }
+        self.model = _KernelModel(
+            mass=p.mass, jx=p.inertia[0], jy=p.inertia[1], jz=p.inertia[2],
+            gravity=p.gravity, rho=p.rho, xc=model._xc, cavitator_area=model._sn, cx0=p.cx0,
+            dt=p.dt, cg_s=p.cg_s, cancel_drag=int(p.thrust_mode == "cancel_drag"),
+            water_plane=int(model._water_plane), n_stations=k, n_sub=quad.n_sub,
+            n_knots=ks.size, **{name: native.pointer(a) for name, a in self.arrays.items()})
+        vp = ctypes.c_void_p
+        # a function object of this model's own, keeping the GIL (the step is short)
+        self.step = ctypes.PYFUNCTYPE(ctypes.c_int, vp, vp, vp, vp, vp, vp, ctypes.c_int64,
+                                      vp, vp)(("vehicle_step", lib))
+        self.controls_in = np.zeros(len(_SCALAR_INPUTS))
+        self.done = np.zeros(1, dtype=np.int64)
+        self.out = np.zeros(len(OUTPUT_VECTOR) + k + 1)
+        self.n_out = len(OUTPUT_VECTOR)
+        ptr = native.pointer
+        self.model_ptr = ctypes.addressof(self.model)
+        # the model's own input copies and state, which the step updates in place
+        self.own = (ptr(model._controls), ptr(model._inputs_rows), ptr(model._y))
+        self.tail = (ptr(self.done), ptr(self.out))
+        self.controls_ptr = ptr(self.controls_in)
+        self.block: np.ndarray | None = None  # the last packed block, kept alive
+        self.block_ptr = 0
 
 
 class VehicleModel(CopiedByState):
     """Vehicle dynamics; see the module docstring. Call initialize() before advance()."""
 
     def __init__(self, params: VehicleParams | None = None, kernels: str = "auto") -> None:
-        """kernels: "auto" integrates with the compiled RK4 of csrc/ when it can be had
-        (the same numbers as the Python kernel, bit for bit; fmus/common/native.py),
-        "numpy" never, "compiled" requires it."""
+        """kernels: "auto" steps with csrc/dynamics.c when it can be had and covers the
+        parameters (fmus/common/native.py), "numpy" never, "compiled" requires it."""
         p = params if params is not None else VehicleParams()
         self.params = p
         k = p.n_stations
@@ -86,9 +151,8 @@ class VehicleModel(CopiedByState):
         rb = profile_radius(s, ks, kr)
         slope = profile_slope(s, ks, kr)
         self.body_radius = rb
-        x = p.cg_s - s
         table = np.zeros((pl.N_TABLE_ROWS, k))
-        table[pl.T_X] = x
+        table[pl.T_X] = p.cg_s - s
         table[pl.T_RHO_AREA] = p.rho * math.pi * rb**2 * p.section_lengths()
         table[pl.T_RB] = rb
         table[pl.T_RB_SLOPE] = slope
@@ -96,108 +160,73 @@ class VehicleModel(CopiedByState):
         self._table = table
         self._inputs_rows = table[pl.T_R:pl.T_AZ + 1]  # the six station inputs, in order
         self._stage = np.empty_like(self._inputs_rows)
-        self._cone = bool(np.any(slope != 0.0))
         self._water_plane = p.planing_frame == "water_plane"
-        # the continuous law's quadrature over the wetted length (None: sections' midpoints)
+        # the continuous law's quadrature over the wetted length (None: the sections law
+        # or the Logvinovich law, at the stations)
         self._quad: pl.WettedQuadrature | None = None
         if p.planing_law == "paryshev" and p.planing_integration == "exact":
             self._quad = pl.WettedQuadrature(s, p.section_lengths(), ks, kr, p.rho, p.cg_s,
                                              p.planing_subsections)
-            self._cone = self._cone or self._quad.cone
-        self._points: tuple[np.ndarray, np.ndarray] | None = None
-        d1, d2 = gradient_matrices(s)
-        self._d1t = np.ascontiguousarray(d1.T)
-        self._d2t = np.ascontiguousarray(d2.T)
+        self._d1, self._d2 = gradient_matrices(s)
         self._xc = p.cg_s - p.cavitator_s
         self._sn = math.pi * p.cavitator_diameter**2 / 4.0
-        self._jx, self._jy, self._jz = (float(j) for j in p.inertia)
+        self._inertia = np.asarray(p.inertia, dtype=float)
         self._controls = np.zeros(len(_SCALAR_INPUTS))
-        self._y = np.zeros(13)
+        self._y = np.zeros(N_STATE)
         self._step = 0
         self._t0 = p.initial_time
         self._initialized = False
-        self._prepared = False
+        self._prepared = False  # the reference's preparation holds for the last inputs
+        self._fresh = False  # the compiled step's outputs hold for the state and inputs
         self._out: dict[str, Any] | None = None
-        self._sections: tuple[np.ndarray, int] | None = None
+        self._points: np.ndarray | None = None  # where the planing force acts (table layout)
+        self._cells = np.zeros(0, dtype=np.intp)  # the section of each point
+        self._mass4 = np.zeros((4, 4))
         self._wet_mask = np.zeros(k, dtype=bool)
-        self._wet = np.zeros(0, dtype=np.intp)
-        self._f: Callable[..., tuple[float, ...]] | None = None
-        self._form: pl.ParyshevForm | pl.LogvinovichForm | None = None
-        self._paryshev = pl.ParyshevForm(x)
-        self._rk4 = self._bind_kernel(kernels)
+        self._kernel = self._bind_kernel(kernels)
 
     @property
     def kernels(self) -> str:
-        """"compiled" or "numpy": which code integrates this model."""
-        return "compiled" if self._rk4 is not None else "numpy"
+        """"compiled" or "numpy": which code steps this model."""
+        return "compiled" if self._kernel is not None else "numpy"
 
-    def _bind_kernel(self, kernels: str) -> tuple | None:
+    def _bind_kernel(self, kernels: str) -> _Kernel | None:
         lib = native.library(KERNEL_NAME, KERNEL_SOURCES, kernels)
-        found = blas.numpy_blas() if lib is not None else None
-        if found is None:
-            if lib is not None:
-                native.refuse(KERNEL_NAME, "the vehicle's compiled kernel needs numpy's BLAS "
-                              "dgemv and ddot (to round the products as numpy does), which "
-                              "were not found", kernels)
+        if lib is None:
             return None
-        gemv, ddot, int_size = found
-        # function objects of this model's own that keep the GIL (see the cavity's)
-        p = ctypes.c_void_p
-        rk4 = ctypes.PYFUNCTYPE(ctypes.c_int, p, ctypes.c_int64, p, p, p, ctypes.c_int64,
-                                p)(("vehicle_rk4", lib))
-        outputs = ctypes.PYFUNCTYPE(None, p, p, p, p, ctypes.c_int64, p, p)(
-            ("vehicle_outputs", lib))
-        for name, want in (("vehicle_rk4_layout", _RK4_CONSTANTS),
-                           ("vehicle_outputs_size", len(OUTPUT_VECTOR))):
-            size = lib[name]
-            size.argtypes, size.restype = (), ctypes.c_int64
-            if size() != want:
-                raise RuntimeError("csrc/dynamics.c and model.py disagree on a layout")
-        ptr = native.pointer
-        work, state, out = np.zeros(13), np.zeros(13), np.zeros(len(OUTPUT_VECTOR))
-        consts = np.zeros(_RK4_CONSTANTS)
-        done = np.zeros(1, dtype=np.int64)
-        common = (ptr(consts), ptr(self._paryshev.q), gemv, int_size)
-        return _Kernel(rk4, outputs, work, state, out, consts, done,
-                       (ptr(work), *common, ptr(done)), (ptr(state), *common, ddot, ptr(out)))
-
-    def _pack_kernel(self) -> None:
-        """The compiled kernel's constants for the frozen coefficients (after _prepare),
-        written with one struct.pack_into (a numpy assignment per group costs more)."""
-        p = self.params
-        h = p.dt
-        form = self._form
-        if form is None:
-            kind, coefficients = 0.0, _NO_FORM
-        elif form is self._paryshev:
-            (c0, c1), (c2, c3), (c4, c5), (c6, c7) = form.conv
-            kind, coefficients = 1.0, (c0, c1, c2, c3, c4, c5, c6, c7, *form.k_vx,
-                                       *form.k_vx2, *form.ax, *_NO_LOGVINOVICH)
-        else:
-            kind, coefficients = 2.0, (*_NO_PARYSHEV, form.x, form.cy, form.sy, form.c0,
-                                       form.c1, form.r0, form.r1, form.coef)
-        _PACK_CONSTANTS.pack_into(
-            self._rk4.consts, 0, *self._rhs_constants(), h, 0.5 * h, h / 6.0, kind,
-            *coefficients, forces.cavitator_drag_coefficient(p.cx0, self._controls.item(2)),
-            p.rho, self._sn, -p.mass * p.gravity, self._jx, self._jy, self._jz)
+        if self._quad is None:
+            native.refuse(KERNEL_NAME, "the compiled step covers the default planing law "
+                          "(paryshev, planing_integration 'exact'); "
+                          f"{self.params.planing_law!r} / "
+                          f"{self.params.planing_integration!r} run the numpy code", kernels)
+            return None
+        for name in ("vehicle_point_fields", "vehicle_max_stations", "vehicle_max_subsections"):
+            getattr(lib, name).argtypes, getattr(lib, name).restype = (), ctypes.c_int64
+        if (self.n_stations > lib.vehicle_max_stations()
+                or self._quad.n_sub > lib.vehicle_max_subsections()):
+            native.refuse(KERNEL_NAME, f"{self.n_stations} stations of {self._quad.n_sub} "
+                          f"sub-sections: more than the compiled step's arrays hold "
+                          f"({lib.vehicle_max_stations()}, {lib.vehicle_max_subsections()})",
+                          kernels)
+            return None
+        return _Kernel(lib, self)
 
     # ------------------------------------------------------------------ lifecycle
     def initialize(self, inputs: VehicleInputs | None = None) -> None:
         """Reset the state to the initial conditions and take the inputs (default: a dry
         cavity, VehicleInputs.no_contact)."""
         p = self.params
-        y = np.empty(13)
-        y[0:3] = p.initial_position
-        y[3:6] = p.initial_velocity
-        y[6:10] = quat_from_euler(*p.initial_attitude)
-        y[10:13] = p.initial_omega
-        self._y = y
+        self._y[0:3] = p.initial_position
+        self._y[3:6] = p.initial_velocity
+        self._y[6:10] = quat_from_euler(*p.initial_attitude)
+        self._y[10:13] = p.initial_omega
         self._step = 0
         self._t0 = float(p.initial_time)
         self._initialized = True
         self._out = None
+        self._fresh = False
         try:
-            self._take(inputs if inputs is not None else VehicleInputs.no_contact(p))
+            self._take(inputs if inputs is not None else VehicleInputs.no_contact(p), 0)
         except (ModelInputError, ModelValidityError):
             self._initialized = False
             raise
@@ -205,7 +234,7 @@ class VehicleModel(CopiedByState):
     def evaluate(self, inputs: VehicleInputs) -> None:
         """Take new inputs without advancing time (the outputs then reflect them)."""
         self._require_initialized()
-        self._take(inputs)
+        self._take(inputs, 0)
 
     def advance(self, duration: float, inputs: VehicleInputs) -> None:
         """Integrate over `duration` (a positive integer multiple of dt) with inputs held.
@@ -213,23 +242,50 @@ class VehicleModel(CopiedByState):
         A bad input or a geometry outside the planing formula's validity raises before the
         model changes (ModelInputError, ModelValidityError); a blow-up keeps the last finite
         state and raises ModelValidityError."""
-        self._require_initialized()
-        n = self._substeps(duration)
-        self._take(inputs)
-        self._integrate(n)
+        if not self._initialized:
+            self._require_initialized()
+        self._take(inputs, self._substeps(duration))
 
-    def _take(self, inputs: VehicleInputs) -> None:
-        """Check, load and freeze new inputs; on error leave the previous ones in place.
-        Inputs equal to the last ones keep the frozen coefficients (they would come out
-        bit-identical), unless a sloping section makes them depend on the state."""
+    def _take(self, inputs: VehicleInputs, n: int) -> None:
+        """Take the inputs and integrate n steps (n = 0: only take them), compiled when
+        the kernel is bound; on a bad input leave the previous inputs in place."""
+        k = self._kernel
+        if k is not None:
+            try:
+                k.controls_in[0] = inputs.delta_h
+                k.controls_in[1] = inputs.delta_v
+                k.controls_in[2] = inputs.sigma
+                k.controls_in[3] = inputs.thrust
+            except (TypeError, ValueError):
+                k = None  # the reference's checks name the culprit
+        if k is not None:
+            block = inputs.packed_stations()
+            if block is None or block is not k.block:
+                if (block is None or block.shape != self._inputs_rows.shape
+                        or block.dtype != np.float64 or not block.flags.c_contiguous):
+                    block = self._stack_stations(inputs)
+                if block is not k.block:  # the same array next time: its address is kept
+                    k.block, k.block_ptr = block, block.ctypes.data
+            status = k.step(k.model_ptr, k.controls_ptr, k.block_ptr, *k.own, n, *k.tail)
+            if status == _OK:
+                self._step += n
+                self._prepared = False
+                self._out = None
+                self._fresh = True
+                return
+            if status == _BLEW_UP:
+                self._step += k.done.item(0)
+                self._prepared = self._fresh = False
+                self._out = None
+                self._blew_up()
+            # a bad input or a geometry outside the formula's validity: the reference finds
+            # it and says what it is (and, should it find none, runs the step itself)
         controls, block = self._checked(inputs)
-        if (self._prepared and not self._cone and controls == tuple(self._controls.tolist())
-                and np.array_equal(block, self._inputs_rows)):
-            return
         old_rows, old_controls = self._inputs_rows.copy(), self._controls.copy()
         self._controls[:] = controls
         self._inputs_rows[:] = block
         self._out = None
+        self._fresh = False
         try:
             self._prepare()
         except (ModelInputError, ModelValidityError):
@@ -237,6 +293,7 @@ class VehicleModel(CopiedByState):
             self._controls[:] = old_controls
             self._prepared = False
             raise
+        self._integrate(n)
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, np.ndarray]:
@@ -267,13 +324,14 @@ class VehicleModel(CopiedByState):
                 f"vehicle state shapes y {y.shape}, stations {stations.shape}, controls "
                 f"{controls.shape} do not match this model (13,), {self._inputs_rows.shape}, "
                 f"({len(_SCALAR_INPUTS)},)")
-        self._y = y.copy()
+        self._y[:] = y
         self._inputs_rows[:] = stations
         self._controls[:] = controls
         self._step = step
         self._t0 = t0
         self._initialized = initialized
         self._prepared = False
+        self._fresh = False
         self._out = None
 
     # ------------------------------------------------------------------ inputs
@@ -341,82 +399,49 @@ class VehicleModel(CopiedByState):
 
     # ------------------------------------------------------------------ preparation
     def _prepare(self) -> None:
-        """Freeze the loads' coefficients for the current inputs (and, for the body-area
-        growth of sloping sections only, the current vx)."""
+        """For the current inputs: the station geometry (docs/physics.md §7: eps, l_bc, h),
+        its validity, the points where the planing force acts and the added-mass matrix;
+        the cavitator normal and drag factor (§6)."""
         p = self.params
-        self._sections = None
-        dh, dv, sigma, thrust = self._controls.tolist()
-        ch = math.cos(dh)
-        self._nc = (ch * math.cos(dv), -math.sin(dh), ch * math.sin(dv))
-        self._nc_array = np.array(self._nc)
-        self._kc = forces.cavitator_drag_coefficient(p.cx0, sigma) * 0.5 * p.rho * self._sn
-        self._thrust = thrust
-        self._vx0 = self._y.item(3)
         t = self._table
-        np.hypot(t[pl.T_OY], t[pl.T_OZ], t[pl.T_L])
-        np.subtract(t[pl.T_R], t[pl.T_RB], t[pl.T_EPS])
-        np.subtract(t[pl.T_L], t[pl.T_EPS], t[pl.T_H])
-        if np.minimum.reduce(t[pl.T_EPS]) <= 0.0:
+        np.hypot(t[pl.T_OY], t[pl.T_OZ], out=t[pl.T_L])
+        np.subtract(t[pl.T_R], t[pl.T_RB], out=t[pl.T_EPS])
+        np.subtract(t[pl.T_L], t[pl.T_EPS], out=t[pl.T_H])
+        if np.min(t[pl.T_EPS]) <= 0.0:
             self._check_validity()
         self._wet_mask = t[pl.T_H] > 0.0
-        wet = self._wet_mask.nonzero()[0]
-        self._wet = wet
-        form: pl.ParyshevForm | pl.LogvinovichForm | None = None
-        self._points = None
-        if self._quad is not None:
-            form = self._prepare_exact()
-        elif wet.size:
-            if self._water_plane:
-                # gradients along s turn the station-following rates into rates in the
-                # water plane (docs/vehicle.md)
-                np.matmul(t[pl.T_R:pl.T_OZ + 1], self._d1t, out=t[pl.T_R_S:pl.T_OZ_S + 1])
-                np.matmul(t[pl.T_R], self._d2t, out=t[pl.T_R_SS])
-                np.subtract(t[pl.T_R_S], t[pl.T_RB_SLOPE], out=t[pl.T_EPS_S])
-            if p.planing_law == "paryshev":
-                form = self._paryshev
-                form.prepare(t[:, wet], wet, self._cone, self._water_plane, self._vx0)
-            elif wet[-1] == self.n_stations - 1:
-                form = pl.LogvinovichForm()
-                c = t[:, -1].tolist()
-                form.prepare(c[pl.T_X], p.rho, c[pl.T_RB], c[pl.T_EPS], c[pl.T_H],
-                             (-c[pl.T_OY] / c[pl.T_L], -c[pl.T_OZ] / c[pl.T_L]),
-                             (c[pl.T_AY], c[pl.T_AZ]), (c[pl.T_OY_S], c[pl.T_OZ_S]),
-                             c[pl.T_RD], c[pl.T_EPS_S])
-        self._form = form
-        m, jy, jz = p.mass, self._jy, self._jz
-        if form is None:
-            self._minv = ((1.0 / m, 0.0, 0.0, 0.0), (0.0, 1.0 / m, 0.0, 0.0),
-                          (0.0, 0.0, 1.0 / jy, 0.0), (0.0, 0.0, 0.0, 1.0 / jz))
-        else:
-            a = form.mass4
-            self._minv = inverse4((
-                (a[0][0] + m, a[0][1], a[0][2], a[0][3]),
-                (a[1][0], a[1][1] + m, a[1][2], a[1][3]),
-                (a[2][0], a[2][1], a[2][2] + jy, a[2][3]),
-                (a[3][0], a[3][1], a[3][2], a[3][3] + jz)))
-        if self._rk4 is None:
-            self._f = self._rhs()  # the kernel of these coefficients, until the next
-        else:
-            self._f = None  # made when outputs() asks for it: the steps run compiled
-            self._pack_kernel()
-        self._prepared = True
-
-    def _prepare_exact(self) -> pl.ParyshevForm | None:
-        """The continuous law: Paryshev's force integrated over the wetted length
-        (planing.WettedQuadrature), prepared as the same quadratic form."""
-        t = self._table
         rows = t[pl.T_R:pl.T_AZ + 1]
-        d1 = rows @ self._d1t
-        d2 = rows @ self._d2t
+        d1 = rows @ self._d1.T  # d/ds and d2/ds2 at the stations (body.gradient_matrices)
+        d2 = rows @ self._d2.T
         if self._water_plane:
-            # the stations' own water-plane rates, for the per-section outputs
+            # the water-plane gradients of the station-following inputs (docs/vehicle.md)
             t[pl.T_R_S:pl.T_OZ_S + 1] = d1[:4]
             t[pl.T_R_SS] = d2[0]
             np.subtract(t[pl.T_R_S], t[pl.T_RB_SLOPE], out=t[pl.T_EPS_S])
-        points = self._quad.points(rows, d1, d2, self._water_plane)
-        if points is None:
-            return None
-        tw, cell = points
+        wet = np.flatnonzero(self._wet_mask)
+        points, cells = None, wet
+        if self._quad is not None:
+            found = self._quad.points(rows, d1, d2, self._water_plane)
+            if found is not None:
+                points, cells = found
+                self._check_points(points, cells)
+        elif p.planing_law == "logvinovich":
+            if wet.size and wet[-1] == self.n_stations - 1:  # the transom wetted
+                points, cells = t[:, -1:].copy(), wet[-1:]
+        elif wet.size:
+            points = t[:, wet]
+        self._points = points
+        self._cells = cells if points is not None else np.zeros(0, dtype=np.intp)
+        self._mass4 = (pl.added_mass_matrix(points)
+                       if points is not None and p.planing_law == "paryshev"
+                       else np.zeros((4, 4)))
+        dh, dv, sigma, thrust = self._controls.tolist()
+        self._nc = forces.cavitator_normal(dh, dv)
+        self._cx = forces.cavitator_drag_coefficient(p.cx0, sigma)
+        self._thrust = thrust
+        self._prepared = True
+
+    def _check_points(self, tw: np.ndarray, cell: np.ndarray) -> None:
         bad = np.flatnonzero(tw[pl.T_EPS] <= 0.0)
         if bad.size:
             j = int(bad[0])
@@ -427,9 +452,6 @@ class VehicleModel(CopiedByState):
                 f"cavity radius {tw[pl.T_R, j]:.5g} m <= body radius {tw[pl.T_RB, j]:.5g} m "
                 f"where the body is wetted (interpolated between the stations); the planing "
                 f"formula needs the body inside the cavity, R_cav > R_body")
-        self._points = points
-        self._paryshev.prepare(tw, None, self._cone, self._water_plane, self._vx0)
-        return self._paryshev
 
     def _check_validity(self) -> None:
         t = self._table
@@ -446,300 +468,179 @@ class VehicleModel(CopiedByState):
                 f"h = {t[pl.T_H, i]:.5g} m); the planing formula needs the body inside the "
                 f"cavity, R_cav > R_body ({bad.size} station(s) affected)")
 
-    # ------------------------------------------------------------------ integration
-    def _rhs_constants(self) -> tuple[float, ...]:
-        """The frozen coefficients of the kernel, in the order of _RK4_CONSTANTS up to the
-        inverse mass matrix (the Python closure and the compiled kernel take them from
-        here)."""
+    # ------------------------------------------------------------------ dynamics
+    def _loads(self, y: np.ndarray) -> dict[str, Any]:
+        """The loads at state y for the prepared inputs, and the accelerations they give:
+        the right-hand side of the equations of motion (docs/physics.md §6-8)."""
         p = self.params
-        m = p.mass
-        jx, jy, jz = self._jx, self._jy, self._jz
-        (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (
-            a30, a31, a32, a33) = self._minv
-        ncx, ncy, ncz = self._nc
-        return (m, 1.0 / m, m * p.gravity, (jz - jy) / jx, jx - jz, jy - jx, self._xc,
-                ncx, ncy, ncz, self._kc, float(p.thrust_mode == "cancel_drag"), self._thrust,
-                a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23, a30, a31, a32, a33)
-
-    def _rhs(self) -> Callable[..., tuple[float, ...]]:
-        """dy/dt as a closure over the frozen coefficients, on Python floats.
-
-        Arguments: body velocity, quaternion, body angular velocity (the position does
-        not enter); returns the 13 derivatives in state order.
-        """
-        (m, im, mg, cjx, cjy, cjz, xc, ncx, ncy, ncz, kc, cancel, thrust,
-         a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23,
-         a30, a31, a32, a33) = self._rhs_constants()
+        v, q, w = y[VEL], y[QUAT], y[OMEGA]
+        r = quat_to_rotation(q)
+        gravity = forces.gravity_body(p.mass, p.gravity, r)  # Eq. 5
+        v_c = forces.point_velocity(v, w, self._xc)  # Eq. 7
+        f_c = forces.cavitator_force(v_c, self._nc, self._cx, p.rho, self._sn)  # Eqs. 8-10
+        m_c = forces.axis_point_moment(self._xc, f_c)  # Eq. 11
         # thrust along the axis: cancels the cavitator's axial force, or the input value
-        cancel = cancel != 0.0
-        planing = self._form.force if self._form is not None else None
-        sqrt = math.sqrt
+        thrust = -float(f_c[0]) if p.thrust_mode == "cancel_drag" else self._thrust
+        force = gravity + f_c + np.array([thrust, 0.0, 0.0])
+        rhs = newton_euler_rhs(p.mass, self._inertia, v, w, force, m_c)  # Eqs. 16-17
+        planing = np.zeros(4)  # (F_y, F_z, M_y, M_z) of the planing, explicit part
+        tw = self._points
+        if tw is not None:
+            # no planing force is axial, so dv_x/dt comes first; the force depends on it
+            # where the wall slopes (dV_R/dt)
+            acc = np.array([rhs[0] / p.mass, 0.0, 0.0])
+            if p.planing_law == "paryshev":
+                f, _, _ = pl.point_forces(tw, v, w, acc, np.zeros(3), self._water_plane)
+            else:
+                f, _, _ = pl.logvinovich_point_forces(tw, p.rho, v, w)
+            planing = pl.generalized_force(tw[pl.T_X], f)
+            rhs[_PLANE] += planing
+        acc6 = solve_accelerations(p.mass, self._inertia, rhs, self._mass4)
+        # the planing load with its added-mass reaction -M_a a (docs/physics.md §8)
+        planing_total = planing - self._mass4 @ acc6[_PLANE]
+        return {"rotation": r, "gravity": gravity, "v_c": v_c, "f_c": f_c, "m_c": m_c,
+                "thrust": thrust, "planing": planing_total, "acc": acc6}
 
-        def rhs(vx: float, vy: float, vz: float, q0: float, q1: float, q2: float, q3: float,
-                wx: float, wy: float, wz: float) -> tuple[float, ...]:
-            # R_LB from the quaternion (homogeneous form)
-            r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-            r01 = 2.0 * (q1 * q2 - q0 * q3)
-            r02 = 2.0 * (q1 * q3 + q0 * q2)
-            r10 = 2.0 * (q1 * q2 + q0 * q3)
-            r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-            r12 = 2.0 * (q2 * q3 - q0 * q1)
-            r20 = 2.0 * (q1 * q3 - q0 * q2)
-            r21 = 2.0 * (q2 * q3 + q0 * q1)
-            r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-            # cavitator (Eqs. 7-10)
-            vcy = vy + wz * xc
-            vcz = vz - wy * xc
-            fc = -kc * (vx * ncx + vcy * ncy + vcz * ncz) * sqrt(vx * vx + vcy * vcy + vcz * vcz)
-            fcy = fc * ncy
-            fcz = fc * ncz
-            # the axial equation first: no planing force is axial, but on sloping walls its
-            # added mass reacts to dvx
-            fx = -mg * r10 + (thrust + fc * ncx if not cancel else 0.0)
-            dvx = fx * im - (wy * vz - wz * vy)
-            by = -mg * r11 + fcy - m * (wz * vx - wx * vz)
-            bz = -mg * r12 + fcz - m * (wx * vy - wy * vx)
-            bmy = -xc * fcz - cjy * wz * wx
-            bmz = xc * fcy - cjz * wx * wy
-            if planing is not None:
-                fy, fz, my, mz = planing(vx, vy, vz, wy, wz, dvx)
-                by += fy
-                bz += fz
-                bmy += my
-                bmz += mz
-            return (r00 * vx + r01 * vy + r02 * vz,
-                    r10 * vx + r11 * vy + r12 * vz,
-                    r20 * vx + r21 * vy + r22 * vz,
-                    dvx,
-                    a00 * by + a01 * bz + a02 * bmy + a03 * bmz,
-                    a10 * by + a11 * bz + a12 * bmy + a13 * bmz,
-                    -0.5 * (q1 * wx + q2 * wy + q3 * wz),
-                    0.5 * (q0 * wx + q2 * wz - q3 * wy),
-                    0.5 * (q0 * wy + q3 * wx - q1 * wz),
-                    0.5 * (q0 * wz + q1 * wy - q2 * wx),
-                    -cjx * wy * wz,
-                    a20 * by + a21 * bz + a22 * bmy + a23 * bmz,
-                    a30 * by + a31 * bz + a32 * bmy + a33 * bmz)
-
-        return rhs
+    def _derivative(self, y: np.ndarray) -> np.ndarray:
+        """dy/dt (13, state order) at y for the prepared inputs."""
+        loads = self._loads(y)
+        d = np.empty(N_STATE)
+        d[0:3] = loads["rotation"] @ y[VEL]  # dp/dt = R v
+        d[VEL] = loads["acc"][:3]
+        d[QUAT] = quat_rate(y[QUAT], y[OMEGA])  # dq/dt = q (x) (0, w) / 2
+        d[OMEGA] = loads["acc"][3:]
+        return d
 
     def _integrate(self, n: int) -> None:
-        self._out = None
+        """n RK4 steps of dt, the quaternion renormalised after each (docs/physics.md §8)."""
         h = self.params.dt
-        if self._rk4 is not None:
-            k = self._rk4
-            k.work[:] = self._y
-            y, *rest = k.rk4_args
-            status = k.rk4(y, n, *rest)
-            self._step += k.done.item(0)
-            self._y = k.work.copy()
-            if status:
-                self._blew_up(h)
-            return
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        f = self._f
-        px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz = self._y.tolist()
+        y = self._y.copy()
         for _ in range(n):
-            # classical RK4, unrolled on floats: this loop is the model's hot path
-            a = f(vx, vy, vz, q0, q1, q2, q3, wx, wy, wz)
-            b = f(vx + h2 * a[3], vy + h2 * a[4], vz + h2 * a[5], q0 + h2 * a[6],
-                  q1 + h2 * a[7], q2 + h2 * a[8], q3 + h2 * a[9], wx + h2 * a[10],
-                  wy + h2 * a[11], wz + h2 * a[12])
-            c = f(vx + h2 * b[3], vy + h2 * b[4], vz + h2 * b[5], q0 + h2 * b[6],
-                  q1 + h2 * b[7], q2 + h2 * b[8], q3 + h2 * b[9], wx + h2 * b[10],
-                  wy + h2 * b[11], wz + h2 * b[12])
-            d = f(vx + h * c[3], vy + h * c[4], vz + h * c[5], q0 + h * c[6],
-                  q1 + h * c[7], q2 + h * c[8], q3 + h * c[9], wx + h * c[10],
-                  wy + h * c[11], wz + h * c[12])
-            y = [px + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
-                 py + h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
-                 pz + h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
-                 vx + h6 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]),
-                 vy + h6 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]),
-                 vz + h6 * (a[5] + 2.0 * (b[5] + c[5]) + d[5]),
-                 q0 + h6 * (a[6] + 2.0 * (b[6] + c[6]) + d[6]),
-                 q1 + h6 * (a[7] + 2.0 * (b[7] + c[7]) + d[7]),
-                 q2 + h6 * (a[8] + 2.0 * (b[8] + c[8]) + d[8]),
-                 q3 + h6 * (a[9] + 2.0 * (b[9] + c[9]) + d[9]),
-                 wx + h6 * (a[10] + 2.0 * (b[10] + c[10]) + d[10]),
-                 wy + h6 * (a[11] + 2.0 * (b[11] + c[11]) + d[11]),
-                 wz + h6 * (a[12] + 2.0 * (b[12] + c[12]) + d[12])]
-            # keep |q| = 1: RK4 does not conserve it
-            norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-            if not (math.isfinite(sum(y)) and norm > 0.0):
-                self._y = np.array([px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz])
-                self._blew_up(h)
-            px, py, pz, vx, vy, vz = y[:6]
-            q0, q1, q2, q3 = y[6] / norm, y[7] / norm, y[8] / norm, y[9] / norm
-            wx, wy, wz = y[10:]
+            with np.errstate(over="ignore", invalid="ignore"):
+                stepped = rk4_step(self._derivative, y, h)
+            try:
+                y = normalized_quaternion(stepped)
+            except ValueError:
+                self._y[:] = y
+                self._blew_up()
             self._step += 1
-        self._y = np.array([px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz])
+        self._y[:] = y
 
-    def _blew_up(self, h: float) -> None:
+    def _blew_up(self) -> None:
+        h = self.params.dt
         raise ModelValidityError(
             f"integration blew up at t = {self._t0 + (self._step + 1) * h:.6g} s "
             f"(step {self._step + 1}): the state became non-finite; the last finite "
             f"state, at t = {self.time:.6g} s, is kept")
 
-    # ------------------------------------------------------------------ outputs
-    def _evaluate_outputs(self) -> tuple:
-        """The outputs at the current state and last inputs, on Python floats (numpy only
-        for the rotation products and the norms, whose rounding is numpy's): the vector
-        of OUTPUT_VECTOR, the rotation R_LB, the accelerations d of the kernel and the
-        cavitator force factor. The accelerations come from the integration kernel; the
-        planing totals follow from them as the remainder of m (dv/dt + w x v) and
-        J dw/dt + w x J w."""
+    def _reference(self) -> None:
+        """Make the reference's preparation hold for the last inputs (the compiled step
+        does not keep it)."""
         self._require_initialized()
-        if not self._prepared or self._cone:
-            # with sloping sections the coefficients depend on vx: re-freeze them at the
-            # current state so that the outputs are a function of (state, inputs) alone
+        if not self._prepared:
             self._prepare()
-        p = self.params
-        y = self._y
-        v = y[3:6]
-        px, py, pz, vx, vy, vz, q0, q1, q2, q3, wx, wy, wz = y.tolist()
-        # R_LB (attitude.quat_to_rotation, on the same floats)
-        r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-        r01 = 2 * (q1 * q2 - q0 * q3)
-        r02 = 2 * (q1 * q3 + q0 * q2)
-        r10 = 2 * (q1 * q2 + q0 * q3)
-        r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-        r12 = 2 * (q2 * q3 - q0 * q1)
-        r20 = 2 * (q1 * q3 - q0 * q2)
-        r21 = 2 * (q2 * q3 + q0 * q1)
-        r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-        r = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
-        if self._f is None:
-            self._f = self._rhs()
-        d = self._f(vx, vy, vz, q0, q1, q2, q3, wx, wy, wz)
-        sigma = self._controls.item(2)
-        xc = self._xc
-        # cavitator (forces.point_velocity, cavitator_force, axis_point_moment)
-        v_c = np.array([vx, vy + wz * xc, vz - wy * xc])
-        v_n = float(v_c @ self._nc_array)
-        k_c = (-forces.cavitator_drag_coefficient(p.cx0, sigma) * 0.5 * p.rho * v_n
-               * math.sqrt(float(v_c.dot(v_c))) * self._sn)
-        ncx, ncy, ncz = self._nc
-        fcx, fcy, fcz = k_c * ncx, k_c * ncy, k_c * ncz
-        mcy, mcz = -xc * fcz, xc * fcy
-        # weight (forces.gravity_body)
-        c_g = -p.mass * p.gravity
-        gx, gy, gz = c_g * r10, c_g * r11, c_g * r12
-        thrust = -fcx if p.thrust_mode == "cancel_drag" else self._thrust
-        jx, jy, jz = self._jx, self._jy, self._jz
-        m = p.mass
-        ax, ay, az, dwx, dwy, dwz = d[3], d[4], d[5], d[10], d[11], d[12]
-        # m (acc + w x v) and J dw + w x (J w)
-        tfx = m * (ax + (wy * vz - wz * vy))
-        tfy = m * (ay + (wz * vx - wx * vz))
-        tfz = m * (az + (wx * vy - wy * vx))
-        jwx, jwy, jwz = jx * wx, jy * wy, jz * wz
-        tmx = jx * dwx + (wy * jwz - wz * jwy)
-        tmy = jy * dwy + (wz * jwx - wx * jwz)
-        tmz = jz * dwz + (wx * jwy - wy * jwx)
-        if self._form is None:  # exactly zero, not a rounding remainder
-            fpx = fpy = fpz = mpx = mpy = mpz = 0.0
-        else:
-            fpx = tfx - gx - fcx - thrust
-            fpy = tfy - gy - fcy
-            fpz = tfz - gz - fcz
-            mpx, mpy, mpz = tmx - 0.0, tmy - mcy, tmz - mcz
-        speed = math.sqrt(float(v.dot(v)))  # np.linalg.norm(v)
-        # euler_from_rotation
-        theta = math.asin(min(1.0, max(-1.0, r10)))
-        phi = math.atan2(-r12, r11)
-        psi = math.atan2(-r20, r00)
-        vlx, vly, vlz = (r @ v).tolist()
-        vcx, vcy, vcz = (r @ v_c).tolist()
-        values = [px, py, pz, vx, vy, vz, vlx, vly, vlz, wx, wy, wz,
-                  px + r00 * xc, py + r10 * xc, pz + r20 * xc, vcx, vcy, vcz,
-                  fcx, fcy, fcz, fpx, fpy, fpz, mpx, mpy, mpz, gx, gy, gz,
-                  tfx, tfy, tfz, tmx, tmy, tmz, phi, theta, psi,
-                  math.atan2(-vy, vx),
-                  math.asin(max(-1.0, min(1.0, vz / speed))) if speed > 0.0 else 0.0,
-                  speed, thrust, -py, -vly]
-        return values, r, d, (mcy, mcz)
 
     def state_derivative(self) -> np.ndarray:
         """dy/dt at the current state and the last inputs, in state order (13: position of
         the centre of mass (launch), body velocity, quaternion, body angular velocity), by
-        the integration kernel's own right-hand side, without advancing. With set_state()
-        and evaluate() this is the vector field a trim or a linearisation needs."""
-        self._require_initialized()
-        if not self._prepared or self._cone:
-            self._prepare()  # as _evaluate_outputs does
-        if self._f is None:
-            self._f = self._rhs()
-        return np.array(self._f(*self._y.tolist()[3:]))
+        the reference's right-hand side, without advancing. With set_state() and
+        evaluate() this is the vector field a trim or a linearisation needs."""
+        self._reference()
+        return self._derivative(self._y)
 
+    # ------------------------------------------------------------------ outputs
     def output_vector(self) -> list[float]:
         """The scalar outputs in the order of OUTPUT_VECTOR, as floats: the same numbers as
-        outputs(), without building it (the FMU's per-step path)."""
-        k = self._rk4
+        outputs() (from the compiled step when it ran), without building it (the FMU's
+        per-step path)."""
+        k = self._kernel
         if k is None:
-            return self._evaluate_outputs()[0]
+            out = self._outputs()
+            y = self._y
+            state = {"position": y[0:3], "velocity_body": y[VEL], "omega": y[OMEGA],
+                     "depth": -y.item(1), "depth_rate": -out["velocity_launch"].item(1)}
+            return [float((out[key] if key in out else state[key]) if i is None
+                          else (out[key] if key in out else state[key])[i])
+                    for key, i in OUTPUT_VECTOR]
+        if not self._fresh:
+            self._refresh_kernel_outputs()
+        return k.out[:k.n_out].tolist()
+
+    def _refresh_kernel_outputs(self) -> None:
+        """The compiled outputs at the current state and last inputs (after set_state)."""
         self._require_initialized()
-        if not self._prepared or self._cone:
-            self._prepare()  # as _evaluate_outputs does
-        k.state[:] = self._y
-        k.outputs(*k.output_args)
-        return k.out.tolist()
+        k = self._kernel
+        status = k.step(k.model_ptr, k.own[0], k.own[1], *k.own, 0, *k.tail)
+        if status != _OK:  # inputs the reference took; it names the problem
+            self._reference()
+            raise ModelValidityError("the compiled step refused inputs the reference took")
+        self._fresh = True
 
     def section_state(self) -> tuple[np.ndarray, int]:
         """(section_immersion, wetted_sections) for the last inputs (read-only array)."""
         self._require_initialized()
-        if not self._prepared:  # the immersion depends on the inputs alone, never on vx
-            self._prepare()
-        if self._sections is None:
+        k = self._kernel
+        if k is not None:
+            if not self._fresh:
+                self._refresh_kernel_outputs()
+            immersion = k.out[k.n_out:k.n_out + self.n_stations].copy()
+            wetted = int(k.out[k.n_out + self.n_stations])
+        else:
+            self._reference()
             immersion = np.where(self._wet_mask, self._table[pl.T_H], 0.0)
-            immersion.flags.writeable = False
-            self._sections = (immersion, int(self._wet.size))
-        return self._sections
+            wetted = int(np.count_nonzero(self._wet_mask))
+        immersion.flags.writeable = False
+        return immersion, wetted
 
     def _outputs(self) -> dict[str, Any]:
-        """Outputs at the current state and last inputs (see _evaluate_outputs). The
-        per-section outputs (a second, readable evaluation of the planing formulas) are
-        computed only when asked for."""
+        """Outputs at the current state and last inputs, by the reference (the per-section
+        outputs, a second evaluation of the planing formulas, only when asked for)."""
         if self._out is not None:
             return self._out
-        values, r, d, (mcy, mcz) = self._evaluate_outputs()
-        immersion, wetted = self.section_state()
+        self._reference()
         p = self.params
+        y = self._y
+        v = y[VEL]
+        loads = self._loads(y)
+        r = loads["rotation"]
+        acc = loads["acc"]
+        fp, mp = np.zeros(3), np.zeros(3)
+        if self._points is not None:
+            fp[1:], mp[1:] = loads["planing"][:2], loads["planing"][2:]
+        thrust = np.array([loads["thrust"], 0.0, 0.0])
+        g_b = loads["gravity"]
         # Eq. 6 about the geometric centre f, r_gf = [x_g - x_f, 0, 0] = [gc_s - cg_s, 0, 0]
         arm = p.gc_s - p.cg_s
-        g_b = values[27:30]
-
-        def vec(i: int) -> np.ndarray:
-            return np.array(values[i:i + 3])
-
+        speed = float(np.sqrt(v @ v))
+        immersion = np.where(self._wet_mask, self._table[pl.T_H], 0.0)
+        t = self._table
         self._out = {
             "rotation": r,
-            "attitude": vec(36),
-            "velocity_launch": vec(6),
-            "acceleration": np.array(d[3:6]),
-            "angular_acceleration": np.array(d[10:13]),
-            "alpha": values[39],
-            "beta": values[40],
-            "speed": values[41],
-            "cavitator_position": vec(12),
-            "cavitator_velocity": vec(15),
-            "cavitator_force": vec(18),
-            "cavitator_moment": np.array([0.0, mcy, mcz]),
-            "gravity_force": vec(27),
-            "gravity_moment_gc": np.array([0.0, -arm * g_b[2], arm * g_b[1]]),
-            "thrust": values[42],
-            "planing_force": vec(21),
-            "planing_moment": vec(24),
-            "section_immersion": immersion.copy(),
-            "total_force": vec(30),
-            "total_moment": vec(33),
-            "wetted_sections": wetted,
+            "attitude": np.array(euler_from_rotation(r)),
+            "velocity_launch": r @ v,
+            "acceleration": acc[:3].copy(),
+            "angular_acceleration": acc[3:].copy(),
+            "alpha": math.atan2(-float(v[1]), float(v[0])),
+            "beta": math.asin(max(-1.0, min(1.0, float(v[2]) / speed))) if speed > 0.0
+            else 0.0,
+            "speed": speed,
+            "cavitator_position": y[0:3] + r[:, 0] * self._xc,
+            "cavitator_velocity": r @ loads["v_c"],
+            "cavitator_force": loads["f_c"],
+            "cavitator_moment": loads["m_c"],
+            "gravity_force": g_b,
+            "gravity_moment_gc": forces.gravity_moment(np.array([arm, 0.0, 0.0]), g_b),
+            "thrust": loads["thrust"],
+            "planing_force": fp,
+            "planing_moment": mp,
+            "section_immersion": immersion,
+            "total_force": g_b + loads["f_c"] + thrust + fp,
+            "total_moment": loads["m_c"] + mp,
+            "wetted_sections": int(np.count_nonzero(self._wet_mask)),
             "wetted_length": self._wetted_length(),
             # l_bc >= R_cav + R_body: the section is wholly outside the cavity, where the
             # planing formulas are extrapolated (not an error: the paper runs through it)
-            "outside_sections": int(np.count_nonzero(
-                self._table[pl.T_L] >= self._table[pl.T_R] + self._table[pl.T_RB])),
+            "outside_sections": int(np.count_nonzero(t[pl.T_L] >= t[pl.T_R] + t[pl.T_RB])),
         }
         return self._out
 
@@ -747,12 +648,12 @@ class VehicleModel(CopiedByState):
         """Length of the afterbody in contact with the cavity wall, m: the quadrature
         weights of the wetted points (exact integration), or the lengths of the sections
         whose station is wetted (midpoint rule and the Logvinovich law)."""
-        if self._points is not None:
-            tw = self._points[0]
+        if self._quad is not None:
+            tw = self._points
+            if tw is None:
+                return 0.0
             return float(np.sum(tw[pl.T_RHO_AREA] / (self.params.rho * math.pi
                                                      * tw[pl.T_RB] ** 2)))
-        if self._quad is not None:
-            return 0.0
         return float(np.sum(self.params.section_lengths()[self._wet_mask]))
 
     def _section_outputs(self) -> dict[str, Any]:
@@ -764,60 +665,36 @@ class VehicleModel(CopiedByState):
         mom = np.zeros((2, k))
         v_n = np.zeros(k)
         v_r = np.zeros(k)
-        if self._form is not None:
-            wet = np.flatnonzero(self._table[pl.T_H] > 0.0)
-            if self.params.planing_law == "logvinovich":
-                wet = wet[-1:]
+        tw = self._points
+        if tw is not None:
+            p = self.params
             y = self._y
-            motion = (y[3:6], y[10:13], out["acceleration"], out["angular_acceleration"])
-            if self._points is None:
-                sec[:, wet], v_n[wet], v_r[wet] = self._section_forces(self._table[:, wet],
-                                                                       *motion)
-                x = self._table[pl.T_X, wet]
-                mom[0, wet], mom[1, wet] = -x * sec[1, wet], x * sec[0, wet]
+            v, w = y[VEL], y[OMEGA]
+            acc, dw = out["acceleration"], out["angular_acceleration"]
+            wet = np.flatnonzero(self._wet_mask)
+            if p.planing_law == "logvinovich":
+                wet = wet[-1:]
+            # the points' forces at the current accelerations (so with the added-mass
+            # reaction), summed per section; V_n, V_R at the wetted stations
+            if p.planing_law == "paryshev":
+                f, vn_p, vr_p = pl.point_forces(tw, v, w, acc, dw, self._water_plane)
             else:
-                # the quadrature points' forces summed per section; V_n, V_R at the
-                # wetted stations
-                tw, cell = self._points
-                f, _, _ = self._section_forces(tw, *motion)
-                sec[0] = np.bincount(cell, f[0], k)
-                sec[1] = np.bincount(cell, f[1], k)
-                x = tw[pl.T_X]
-                mom[0] = np.bincount(cell, -x * f[1], k)
-                mom[1] = np.bincount(cell, x * f[0], k)
-                if wet.size:
-                    _, v_n[wet], v_r[wet] = self._section_forces(self._table[:, wet], *motion)
+                f, vn_p, vr_p = pl.logvinovich_point_forces(tw, p.rho, v, w)
+            cell = self._cells
+            x = tw[pl.T_X]
+            sec[0] = np.bincount(cell, f[0], k)
+            sec[1] = np.bincount(cell, f[1], k)
+            mom[0] = np.bincount(cell, -x * f[1], k)
+            mom[1] = np.bincount(cell, x * f[0], k)
+            if self._quad is None:
+                v_n[cell], v_r[cell] = vn_p, vr_p
+            elif wet.size:
+                _, v_n[wet], v_r[wet] = pl.point_forces(self._table[:, wet], v, w, acc, dw,
+                                                        self._water_plane)
         out.update(section_force_y=sec[0], section_force_z=sec[1], section_moment_y=mom[0],
                    section_moment_z=mom[1], section_normal_velocity=v_n,
                    section_radial_velocity=v_r)
         return out
-
-    def _section_forces(self, tw: np.ndarray, v: np.ndarray, w: np.ndarray, acc: np.ndarray,
-                        dw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Force (2, n) of the active law on the table columns tw (wetted stations, or the
-        quadrature points with their weights) by the reference formulas, at the current
-        accelerations (so it includes the added-mass reaction), and V_n, V_R."""
-        p = self.params
-        vx = float(v[0])
-        x = tw[pl.T_X]
-        yhat = -tw[pl.T_OY:pl.T_OZ + 1] / tw[pl.T_L]
-        rel = np.array([v[1] + x * w[2], v[2] - x * w[1]]) - tw[pl.T_AY:pl.T_AZ + 1] - (
-            vx * tw[pl.T_OY_S:pl.T_OZ_S + 1])
-        v_r = -(tw[pl.T_RD] + vx * tw[pl.T_EPS_S])
-        v_n = yhat[0] * rel[0] + yhat[1] * rel[1]
-        if p.planing_law == "logvinovich":
-            mag = pl.logvinovich_force(p.rho, float(tw[pl.T_RB, 0]), float(tw[pl.T_EPS, 0]),
-                                       float(tw[pl.T_H, 0]), max(vx * float(v_n[0] + v_r[0]),
-                                                                  0.0))
-            return -mag * yhat, v_n, v_r
-        conv = self._water_plane
-        drel = np.array([acc[1] + x * dw[2] - (vx * w[2] if conv else 0.0),
-                         acc[2] - x * dw[1] + (vx * w[1] if conv else 0.0)])
-        dv_r = -(2.0 * vx * tw[pl.T_RD_S] + vx * vx * tw[pl.T_R_SS] + acc[0] * tw[pl.T_EPS_S])
-        sigma_b = tw[pl.T_SIGMA_B] * self._vx0 if self._cone else 0.0
-        f, _ = pl.paryshev_section_forces(tw[pl.T_RHO_AREA], tw[pl.T_EPS], tw[pl.T_H], yhat,
-                                          rel, drel, v_r, dv_r, sigma_b)
-        return f, v_n, v_r
 
     # ------------------------------------------------------------------ properties
     @property
@@ -1008,12 +885,6 @@ class VehicleModel(CopiedByState):
                    quaternion=self.quaternion)
         return out
 
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs tens of microseconds on 3-vectors (axis handling); this is the formula
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 OUTPUT_VECTOR: tuple[tuple[str, int | None], ...] = (

@@ -19,18 +19,18 @@ d(gamma)/dt = V_z / l_bc. The part m dV/dt proportional to the vehicle's acceler
 returned separately as an added-mass tensor and solved with the rigid-body equations
 (model.py); everything else is an explicit force. docs/vehicle.md has the derivation.
 
-Two implementations: `paryshev_section_forces` is the readable reference (used for the
-outputs and the tests); `ParyshevForm` expands the same force into a quadratic form in the
-vehicle's velocities whose coefficients are fixed for an advance() call (the cavity inputs
-are held), so that an RK4 stage costs a handful of numpy calls.
+`paryshev_section_forces` is the force itself; `point_forces` feeds it the plane
+velocities of points along the body from the station inputs, `added_mass_matrix` sums the
+part proportional to the vehicle's acceleration. docs/physics.md §7 states the equations;
+fmus/vehicle/csrc/dynamics.c repeats them for the compiled step, tested against these.
 
 Where the force is evaluated along the body: at the station of each section (the midpoint
 rule, planing_integration "sections"), or at Gauss points over the wetted part of each
 section (`WettedQuadrature`, "exact"): the cavity geometry between the stations is the
 quadratic through three stations that the water-plane gradients already assume, and the
 wetted edge is located where the interpolated immersion changes sign, so that the force
-is continuous in the immersion. Both feed the same ParyshevForm (its columns are points
-along the body with their weights), so the integrator does not depend on the choice.
+is continuous in the immersion. Both give points in the station table's layout (columns
+with their weights), so the loads do not depend on the choice.
 """
 
 from __future__ import annotations
@@ -144,221 +144,79 @@ def logvinovich_force(rho: float, r_body: float, eps: float, h: float,
  T_EPS, T_H, T_L) = range(20)
 N_TABLE_ROWS = 20
 
-# The force of one section, along y_m and z_m, is a quadratic form in the plane velocities
-# (V_y, V_z, V_R, 1) (1 for the linear terms): F_axis = sum_ab A_axis[a, b] V_a V_b. Its
-# nonzero entries are linear in the per-section features
-#     feats = [k_y e1, k_y/l, rs2 e1, rs2/l, m_r e1, m_r/l, (m_y - m_z)/l,
-#              sigma_b m_y, sigma_b m_z, sigma_b m_r]
-# with k_y = 2 rho S_b (1 - u), rs2 = 2 rho S_b, e1 = eps/l^2 (derivation: docs/vehicle.md):
-#     y_m: V_y^2 -k_y e1, V_z^2 -(m_y - m_z)/l, V_R^2 -rs2/l, V_R V_y -(k_y/l + rs2 e1),
-#          V_y -sigma_b m_y, V_R -sigma_b m_r
-#     z_m: V_y V_z -(m_r e1 + (m_y - m_z)/l), V_z V_R -2 m_r/l, V_z -sigma_b m_z
-# _A_OF_FEATS maps feats to the 2 x 16 entries of (A_y, A_z), flattened.
-_A_OF_FEATS = np.zeros((2, 4, 4, 10))
-for (_ax, _a, _b), _row in {
-    (0, 0, 0): {0: 1.0},
-    (0, 1, 1): {6: 1.0},
-    (0, 2, 2): {3: 1.0},
-    (0, 2, 0): {1: 1.0, 2: 1.0},
-    (0, 0, 3): {7: 1.0},
-    (0, 2, 3): {9: 1.0},
-    (1, 0, 1): {4: 1.0, 6: 1.0},
-    (1, 1, 2): {5: 2.0},
-    (1, 1, 3): {8: 1.0},
-}.items():
-    for _f, _v in _row.items():
-        _A_OF_FEATS[_ax, _a, _b, _f] = -_v
-_A_OF_FEATS = _A_OF_FEATS.reshape(32, 10)
+def point_forces(tw: np.ndarray, v: np.ndarray, w: np.ndarray, acc: np.ndarray,
+                 dw: np.ndarray, water_plane: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Paryshev's force (2, n), body y-z, at the points tw (columns in the station-table
+    layout: the wetted stations, or quadrature points with T_RHO_AREA = rho S_b times their
+    weight), for the body velocity v, angular velocity w, acceleration acc and angular
+    acceleration dw; with V_n and V_R. docs/physics.md §7, paper Eqs. 12-15.
+
+    The plane velocities follow the station inputs (docs/vehicle.md, "Which d/dt"): in the
+    water plane (planing_frame "water_plane") D/Dt = d/dt|station + v_x d/ds, so
+
+        w_rel = v_section - axis_velocity - v_x d(offset)/ds     (body y-z)
+        V_R   = -(radius_rate + v_x d eps/ds)
+        dV_R/dt = -(2 v_x d(radius_rate)/ds + v_x^2 d2eps/ds2 + dv_x/dt d eps/ds)
+        dw_rel/dt = (dv_y/dt + x dw_z/dt, dv_z/dt - x dw_y/dt) + (-v_x w_z, v_x w_y)
+
+    and the literal station-following reading ("station") has no gradients and no
+    convective term. The body-area growth of a sloping section in the plane is
+    dS_b/dt = (2 R_b'/R_b) v_x S_b (T_SIGMA_B v_x).
+
+    The force is linear in (acc, dw): with acc = (dv_x/dt, 0, 0) and dw = 0 it is the
+    explicit part the equations of motion take (`explicit_planing_load`), the rest being
+    -added_mass_matrix(tw) times the accelerations (docs/physics.md §8)."""
+    vx = float(v[0])
+    x = tw[T_X]
+    yhat = -tw[T_OY:T_OZ + 1] / tw[T_L]
+    rel = np.array([v[1] + x * w[2], v[2] - x * w[1]]) - tw[T_AY:T_AZ + 1] - (
+        vx * tw[T_OY_S:T_OZ_S + 1])
+    v_r = -(tw[T_RD] + vx * tw[T_EPS_S])
+    v_n = yhat[0] * rel[0] + yhat[1] * rel[1]
+    drel = np.array([acc[1] + x * dw[2], acc[2] - x * dw[1]])
+    if water_plane:
+        drel += np.array([-vx * w[2], vx * w[1]])[:, None]
+    dv_r = -(2.0 * vx * tw[T_RD_S] + vx * vx * tw[T_R_SS] + acc[0] * tw[T_EPS_S])
+    f, _ = paryshev_section_forces(tw[T_RHO_AREA], tw[T_EPS], tw[T_H], yhat, rel, drel, v_r,
+                                   dv_r, tw[T_SIGMA_B] * vx)
+    return f, v_n, v_r
 
 
-_multiply, _matmul = np.multiply, np.matmul  # bound once: ParyshevForm.force runs 4x a step
+def logvinovich_point_forces(tw: np.ndarray, rho: float, v: np.ndarray,
+                             w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The steady law (`logvinovich_force`) at the points tw (the aftmost station, standing
+    for the transom), as a force along -y_m with V^2 alpha = v_x (V_n + V_R): alpha is the
+    rate at which the immersion grows per unit of travel in the cross-flow plane. Clamped
+    at zero (a surface leaving the wall pushes nothing); no added mass. docs/physics.md §7."""
+    zero = np.zeros(3)
+    _, v_n, v_r = point_forces(tw, v, w, zero, zero, False)
+    yhat = -tw[T_OY:T_OZ + 1] / tw[T_L]
+    vx = float(v[0])
+    mag = np.array([logvinovich_force(rho, float(tw[T_RB, j]), float(tw[T_EPS, j]),
+                                      float(tw[T_H, j]), max(vx * float(v_n[j] + v_r[j]), 0.0))
+                    for j in range(tw.shape[1])])
+    return -mag * yhat, v_n, v_r
 
 
-def _point_forms(x: np.ndarray) -> np.ndarray:
-    """Per point at body x: the linear forms (w_y, w_z, V_R, 1) on z = (1, vx, vy, vz, wy,
-    wz), with the columns 0 and 1 left for ParyshevForm.prepare to fill from the inputs."""
-    b = np.zeros((x.size, 4, 6))
-    b[:, 0, 2] = 1.0
-    b[:, 0, 5] = x
-    b[:, 1, 3] = 1.0
-    b[:, 1, 4] = -x
-    b[:, 3, 0] = 1.0
-    return b
+def generalized_force(x: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(F_y, F_z, M_y, M_z) about the centre of mass of the forces f (2, n) applied on the
+    axis at body x (Eq. 11: [x, 0, 0] x F = [0, -x F_z, x F_y])."""
+    return np.array([f[0].sum(), f[1].sum(), -(x * f[1]).sum(), (x * f[0]).sum()])
 
 
-def _point_moments(x: np.ndarray) -> np.ndarray:
-    """Per point: the columns 1, x, x^2 of ParyshevForm.prepare's sums (and 4 to fill)."""
-    right = np.zeros((x.size, 7))
-    right[:, 0] = 1.0
-    right[:, 1] = x
-    right[:, 2] = x * x
-    return right
-
-
-class ParyshevForm:
-    """The Paryshev force of the wetted sections as a quadratic form, for one advance().
-
-    With the cavity inputs held, each section's geometry (eps, h, y_m, added masses) is
-    fixed and its force is a polynomial of degree two in the state z = (1, vx, vy, vz, wy,
-    wz): the plane velocities (V_y, V_z, V_R, 1) = L z are linear in z and the force along
-    y_m, z_m is a quadratic form in them. `prepare` sums the sections into q (4, 36), so
-    that the generalized force (Fy, Fz, My, Mz) about the centre of mass is q (z z^T) +
-    vx (...) + dvx ax: two numpy calls per RK4 stage.
-    Not included: the acceleration-proportional reaction -M_a dw/dt, returned as `mass4`
-    (4x4 on (dvy, dvz, dwy, dwz)) for the mass matrix, and `ax`, the coefficient of dvx,
-    which the model knows first because the planing force has no axial component.
-
-    Plane velocities from the station-following inputs (planing_frame "water_plane"):
-
-        w   = v_section - axis_velocity - vx d(offset)/ds        (body y-z)
-        V_R = -(radius_rate + vx d eps/ds)
-        dV_R/dt = -(2 vx d(radius_rate)/ds + vx^2 d2eps/ds2 + dvx d eps/ds)
-        dw/dt   = (dvy + x dwz, dvz - x dwy) + (-vx wz, vx wy)
-
-    and zero gradients without the (-vx wz, vx wy) term for the "station" reading.
-    """
-
-    def __init__(self, x: np.ndarray) -> None:
-        # per station: body-frame linear forms (w_y, w_z, V_R, 1) on z, columns 0 and 1
-        # to be filled from the inputs; and the columns 1, x, x^2 of the sums below
-        self._b = _point_forms(x)
-        self._right = _point_moments(x)
-        self._zz = np.empty((6, 6))
-        self._zz_flat = self._zz.reshape(36)
-        self._gen = np.empty(4)
-        self._z = np.ones(6)
-        self._z_column = self._z[:, None]
-        self.q = np.zeros((4, 36))
-        self.k_vx = self.k_vx2 = self.ax = [0.0] * 4
-        self.conv = ((0.0, 0.0),) * 4
-        self.mass4 = ((0.0,) * 4,) * 4
-
-    def prepare(self, tw: np.ndarray, wet: np.ndarray | None, cone: bool, convective: bool,
-                vx0: float) -> None:
-        """tw: the station table's columns of the wetted stations, whose indices are wet; or
-        (wet None) columns of any points along the body in the same table layout, T_X their
-        body x and T_RHO_AREA rho S_b times their quadrature weight (WettedQuadrature).
-        cone: a point has a sloping radius (T_SIGMA_B = 2 R_b'/R_b != 0), whose area growth
-        in the plane uses the advance's initial speed vx0."""
-        n = tw.shape[1]
-        q2 = np.empty((2, n))  # (e1, 1/l)
-        il = q2[1]
-        np.divide(1.0, tw[T_L], out=il)
-        u = tw[T_H] * il  # sin^2(B/2) = h/l
-        yh = tw[T_OY:T_OZ + 1] * -il  # y_m = -offset/l: from the cavity centre outward
-        cy, sy = yh
-        p3 = np.empty((3, n))  # (k_y, rs2, m_r) with k_y = 2 rho S_b (1 - u)
-        rs2 = np.multiply(tw[T_RHO_AREA], 2.0, out=p3[1])
-        m_r = np.multiply(rs2, u, out=p3[2])
-        np.subtract(rs2, m_r, out=p3[0])
-        left = np.empty((7, n))
-        m_z = np.multiply(m_r, 0.5 * u, out=left[2])
-        m_y = np.subtract(m_r, m_z, out=left[3])
-        dm = m_y - m_z
-        np.multiply(tw[T_EPS], il * il, out=q2[0])
-        feats = np.empty((10 if cone else 7, n))
-        np.multiply(p3[:, None, :], q2[None, :, :], out=feats[:6].reshape(3, 2, n))
-        np.multiply(dm, il, out=feats[6])
-        if cone:
-            # growth of the body section in the plane, dS_b/dt = sigma_b S_b
-            sig = tw[T_SIGMA_B] * vx0
-            np.multiply(sig, m_y, out=feats[7])
-            np.multiply(sig, m_z, out=feats[8])
-            np.multiply(sig, m_r, out=feats[9])
-
-        # immersion-frame forms L: rows w_y, w_z rotated by E = [[cy, sy], [-sy, cy]]
-        lf = self._b[wet] if wet is not None else _point_forms(tw[T_X])
-        np.negative(tw[T_AY:T_AZ + 1].T, out=lf[:, :2, 0])
-        np.negative(tw[T_RD], out=lf[:, 2, 0])
-        np.negative(tw[T_OY_S:T_EPS_S + 1].T, out=lf[:, :3, 1])
-        e = np.empty((n, 2, 2))
-        e[:, 0] = yh.T
-        e[:, 1, 0] = -sy
-        e[:, 1, 1] = cy
-        lf[:, :2] = e @ lf[:, :2]
-        # rows 0, 1 of L on (vy, vz, wy, wz) are also the weights of a unit force along
-        # y_m, z_m in (Fy, Fz, My, Mz) (virtual work)
-        wts = lf[:, :2, 2:]
-        # per section and axis: L^T A_axis L (6 x 6), then weighted into (Fy, Fz, My, Mz)
-        per_axis = (feats.T @ _A_OF_FEATS[:, :feats.shape[0]].T).reshape(n, 2, 4, 4)
-        lal = lf.transpose(0, 2, 1)[:, None] @ (per_axis @ lf[:, None])
-        np.matmul(wts.reshape(-1, 4).T, lal.reshape(-1, 36), out=self.q)
-
-        # one product for the added-mass sums and the m_R dV_R/dt terms:
-        # rows dm cy^2, dm cy sy, m_z, m_y, m_r drd/ds, m_r deps/ds, m_r d2eps/ds2 against
-        # columns 1, x, x^2 and the y_m weights
-        np.multiply(dm * cy, yh, out=left[:2])
-        np.multiply(m_r, tw[T_RD_S], out=left[4])
-        np.multiply(m_r, tw[T_EPS_S:T_R_SS + 1], out=left[5:])
-        right = self._right[wet] if wet is not None else _point_moments(tw[T_X])
-        right[:, 3:] = wts[:, 0, :]
-        s = (left @ right).tolist()
-        self.k_vx = [2.0 * v for v in s[4][3:]]
-        self.ax = s[5][3:]
-        self.k_vx2 = s[6][3:]
-        # tensor (Myy, Myz, Mzz) = (m_z + dm cy^2, dm cy sy, m_y - dm cy^2), moments 0..2
-        yy0, yy1, yy2 = (s[2][j] + s[0][j] for j in range(3))
-        yz0, yz1, yz2 = s[1][:3]
-        zz0, zz1, zz2 = (s[3][j] - s[0][j] for j in range(3))
-        # the convective part of -M_a dw/dt, summed into (Fy, Fz, My, Mz) = vx (a wy + b wz)
-        if convective:
-            self.conv = ((-yz0, yy0), (-zz0, yz0), (zz1, -yz1), (-yz1, yy1))
-        else:
-            self.conv = ((0.0, 0.0),) * 4
-        # sum J^T M_a J with J = [[1, 0, 0, x], [0, 1, -x, 0]] on (dvy, dvz, dwy, dwz)
-        self.mass4 = ((yy0, yz0, -yz1, yy1),
-                      (yz0, zz0, -zz1, yz1),
-                      (-yz1, -zz1, zz2, -yz2),
-                      (yy1, yz1, -yz2, yy2))
-
-    def force(self, vx: float, vy: float, vz: float, wy: float, wz: float,
-              dvx: float) -> tuple[float, float, float, float]:
-        """Generalized force (Fy, Fz, My, Mz) without the added-mass reaction."""
-        z = self._z
-        z[1] = vx
-        z[2] = vy
-        z[3] = vz
-        z[4] = wy
-        z[5] = wz
-        _multiply(self._z_column, z, self._zz)
-        _matmul(self.q, self._zz_flat, self._gen)
-        fy, fz, my, mz = self._gen.tolist()
-        (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self.conv
-        k1, k2, ka = self.k_vx, self.k_vx2, self.ax
-        vx2 = vx * vx
-        return (fy + vx * (a0 * wy + b0 * wz + k1[0]) + vx2 * k2[0] + dvx * ka[0],
-                fz + vx * (a1 * wy + b1 * wz + k1[1]) + vx2 * k2[1] + dvx * ka[1],
-                my + vx * (a2 * wy + b2 * wz + k1[2]) + vx2 * k2[2] + dvx * ka[2],
-                mz + vx * (a3 * wy + b3 * wz + k1[3]) + vx2 * k2[3] + dvx * ka[3])
-
-
-class LogvinovichForm:
-    """The steady law applied at one section (the aftmost, standing for the transom), as a
-    point force along -y_m with V^2 alpha = vx (V_n + V_R): alpha is the rate at which the
-    immersion grows per unit of travel in the cross-flow plane. Clamped at zero: a steady
-    planing surface that is leaving the wall pushes nothing. No added mass."""
-
-    __slots__ = ("x", "cy", "sy", "c0", "c1", "r0", "r1", "coef", "mass4", "ax")
-
-    def prepare(self, x: float, rho: float, r_body: float, eps: float, h: float,
-                yhat: tuple[float, float], axis_v: tuple[float, float],
-                off_s: tuple[float, float], rd: float, eps_s: float) -> None:
-        cy, sy = yhat
-        self.x, self.cy, self.sy = x, cy, sy
-        # V_n = c0 + c1 vx + cy (vy + x wz) + sy (vz - x wy);  V_R = r0 + r1 vx
-        self.c0 = -(cy * axis_v[0] + sy * axis_v[1])
-        self.c1 = -(cy * off_s[0] + sy * off_s[1])
-        self.r0, self.r1 = -rd, -eps_s
-        self.coef = logvinovich_force(rho, r_body, eps, h, 1.0)
-        self.mass4 = ((0.0,) * 4,) * 4
-        self.ax = (0.0,) * 4
-
-    def force(self, vx: float, vy: float, vz: float, wy: float, wz: float,
-              dvx: float) -> tuple[float, float, float, float]:
-        x, cy, sy = self.x, self.cy, self.sy
-        v_n = self.c0 + self.c1 * vx + cy * (vy + x * wz) + sy * (vz - x * wy)
-        f = self.coef * max(vx * (v_n + self.r0 + self.r1 * vx), 0.0)
-        return (-f * cy, -f * sy, x * f * sy, -x * f * cy)
+def added_mass_matrix(tw: np.ndarray) -> np.ndarray:
+    """The planing added mass on (dv_y, dv_z, dw_y, dw_z), 4 x 4: the sum over the points of
+    J^T T J, T = added_mass_tensor, J = [[1, 0, 0, x], [0, 1, -x, 0]] (the point's plane
+    acceleration dv + dw x [x, 0, 0]). Symmetric positive semi-definite (docs/physics.md §8)."""
+    t = added_mass_tensor(tw[T_RHO_AREA], tw[T_EPS], tw[T_H], -tw[T_OY:T_OZ + 1] / tw[T_L])
+    x = tw[T_X]
+    n = x.size
+    jac = np.zeros((n, 2, 4))
+    jac[:, 0, 0] = 1.0
+    jac[:, 0, 3] = x
+    jac[:, 1, 1] = 1.0
+    jac[:, 1, 2] = -x
+    return np.einsum("nai,abn,nbj->ij", jac, t, jac)
 
 
 _GAUSS = 1.0 / math.sqrt(3.0)  # two-point Gauss-Legendre abscissa on [-1, 1], weights 1

@@ -60,12 +60,23 @@ def state_derivative(y: np.ndarray, mass: float, inertia: np.ndarray,
 
 
 def rk4_step(f: Callable[[np.ndarray], np.ndarray], y: np.ndarray, h: float) -> np.ndarray:
-    """One classical RK4 step (reference form; model.py unrolls it on floats)."""
+    """One classical RK4 step (the model's integrator; docs/physics.md §8)."""
     k1 = f(y)
     k2 = f(y + 0.5 * h * k1)
     k3 = f(y + 0.5 * h * k2)
     k4 = f(y + h * k3)
     return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def normalized_quaternion(y: np.ndarray) -> np.ndarray:
+    """y with its quaternion scaled back to unit norm (RK4 does not conserve it), or
+    ValueError when the state is not finite (the step blew up)."""
+    norm = float(np.sqrt(y[QUAT] @ y[QUAT]))
+    if not (np.isfinite(y).all() and norm > 0.0):
+        raise ValueError("non-finite state")
+    out = y.copy()
+    out[QUAT] /= norm
+    return out
 
 
 def inverse4(m: Sequence[Sequence[float]]) -> tuple[tuple[float, ...], ...]:

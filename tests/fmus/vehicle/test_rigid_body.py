@@ -123,8 +123,8 @@ def test_rk4_is_fourth_order() -> None:
 
 
 def test_model_kernel_matches_reference_derivative() -> None:
-    """The float-unrolled derivative of the model equals rigid_body.state_derivative with
-    the loads of forces.py (no planing, so no added mass)."""
+    """The model's derivative equals rigid_body.state_derivative with the loads of
+    forces.py (no planing, so no added mass)."""
     p = VehicleParams(initial_velocity=(69.0, 1.2, -0.8), initial_omega=(0.4, -0.6, 1.1),
                       initial_attitude=(0.3, 0.2, -0.5), thrust_mode="input")
     m = VehicleModel(p)
@@ -134,7 +134,7 @@ def test_model_kernel_matches_reference_derivative() -> None:
     y = np.concatenate([m.position, m.velocity_body, m.quaternion, m.omega])
     f_total, m_total = m.total_force, m.total_moment
     ref = state_derivative(y, p.mass, np.asarray(p.inertia), lambda _: (f_total, m_total))
-    got = np.array(m._rhs()(*y[3:].tolist()))
+    got = m.state_derivative()
     assert got == pytest.approx(ref, rel=1e-12, abs=1e-12)
     assert ref[6:10] == pytest.approx(quat_rate(y[6:10], y[10:13]), rel=1e-15)
 
