@@ -183,6 +183,7 @@ class VehicleModel(CopiedByState):
         self._cells = np.zeros(0, dtype=np.intp)  # the section of each point
         self._mass4 = np.zeros((4, 4))
         self._wet_mask = np.zeros(k, dtype=bool)
+        self._bound: tuple | None = None  # bind_inputs()
         self._kernel = self._bind_kernel(kernels)
 
     @property
@@ -266,18 +267,8 @@ class VehicleModel(CopiedByState):
                     block = self._stack_stations(inputs)
                 if block is not k.block:  # the same array next time: its address is kept
                     k.block, k.block_ptr = block, block.ctypes.data
-            status = k.step(k.model_ptr, k.controls_ptr, k.block_ptr, *k.own, n, *k.tail)
-            if status == _OK:
-                self._step += n
-                self._prepared = False
-                self._out = None
-                self._fresh = True
+            if self._kernel_step(k.controls_ptr, k.block_ptr, n):
                 return
-            if status == _BLEW_UP:
-                self._step += k.done.item(0)
-                self._prepared = self._fresh = False
-                self._out = None
-                self._blew_up()
             # a bad input or a geometry outside the formula's validity: the reference finds
             # it and says what it is (and, should it find none, runs the step itself)
         controls, block = self._checked(inputs)
@@ -294,6 +285,67 @@ class VehicleModel(CopiedByState):
             self._prepared = False
             raise
         self._integrate(n)
+
+    def _kernel_step(self, controls: int, stations: int, n: int) -> bool:
+        """The compiled step on the inputs at these addresses: True when it is done,
+        False when the inputs are refused (the reference is to name the problem)."""
+        k = self._kernel
+        status = k.step(k.model_ptr, controls, stations, *k.own, n, *k.tail)
+        if status == _OK:
+            self._step += n
+            self._prepared = False
+            self._out = None
+            self._fresh = True
+            return True
+        if status == _BLEW_UP:
+            self._step += k.done.item(0)
+            self._prepared = self._fresh = False
+            self._out = None
+            self._blew_up()
+        return False
+
+    def bind_inputs(self, controls: np.ndarray, stations: np.ndarray) -> None:
+        """Read the inputs of advance_bound() from these arrays, which the caller updates
+        in place (an FMU's storage): controls (4,) = (delta_h, delta_v, sigma, thrust),
+        stations (6, K) in the order of STATION_FIELDS, both float64 and C-contiguous."""
+        k = len(self.station_s)
+        if (controls.shape != (len(_SCALAR_INPUTS),) or stations.shape != (6, k)
+                or controls.dtype != np.float64 or stations.dtype != np.float64
+                or not (controls.flags.c_contiguous and stations.flags.c_contiguous)):
+            raise ValueError(f"bind_inputs: controls {controls.shape} and stations "
+                             f"{stations.shape} must be C-contiguous float64 arrays of "
+                             f"shapes (4,) and (6, {k})")
+        self._bound = (controls, stations, native.pointer(controls), native.pointer(stations),
+                       VehicleInputs.from_stations(0.0, 0.0, 0.0, stations))
+        self._bound_duration = (math.nan, 0)
+
+    def advance_bound(self, duration: float) -> None:
+        """advance(duration, the inputs of bind_inputs()): the per-step path of an FMU,
+        which builds no VehicleInputs and reads no attribute per step."""
+        if self._bound is None:
+            raise RuntimeError("VehicleModel.advance_bound: call bind_inputs() first")
+        controls, _, controls_ptr, stations_ptr, inputs = self._bound
+        last, n = self._bound_duration
+        if duration != last:
+            n = self._substeps(duration)
+            self._bound_duration = (duration, n)
+        if (self._kernel is not None and self._initialized
+                and self._kernel_step(controls_ptr, stations_ptr, n)):
+            return
+        inputs.delta_h, inputs.delta_v, inputs.sigma, inputs.thrust = controls.tolist()
+        self.advance(duration, inputs)
+
+    def output_array(self) -> np.ndarray:
+        """OUTPUT_VECTOR's values, then the K section immersions, then the number of
+        wetted sections: with the compiled step its own output array (read it before the
+        next call; do not write to it), else made by the reference."""
+        k = self._kernel
+        if k is not None:
+            if not self._fresh:
+                self._refresh_kernel_outputs()
+            return k.out
+        immersion, wetted = self.section_state()
+        return np.concatenate([self.output_vector(), immersion, [wetted]])
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> dict[str, np.ndarray]:

@@ -149,15 +149,20 @@ class Vehicle(SupercavSlave):
     def create_model(self) -> VehicleModel:
         model = VehicleModel(self._params())
         if model.kernels == "numpy":
-            self.log("Vehicle: integrating with the Python kernel, the same numbers slower "
-                     f"(compiled kernel: {native.reason(KERNEL_NAME) or 'no numpy BLAS'})")
+            self.log("Vehicle: integrating with the Python kernel, the same equations slower "
+                     f"(compiled kernel: {native.reason(KERNEL_NAME)})")
+        # the model reads its inputs from the storage itself: the station block is one
+        # slice of it, and so are the four scalars when they are consecutive (else they
+        # are copied into an array of their own at each step)
         first = self.blocks[_STATIONS[0][0]].start
-        block = self.real[first:first + 6 * K].reshape(6, K)  # a view of the inputs
-        self._inputs = VehicleInputs.from_stations(0.0, 0.0, 0.0, block)
-        self._vr_controls = [self.vr[n] for n in ("delta_h", "delta_v", "sigma",
-                                                   "thrust_input")]
-        # where each entry of the model's output vector goes: one slice of the storage
-        # when the table lists them in the vector's order (it does), else an index
+        stations = self.real[first:first + 6 * K].reshape(6, K)
+        controls = [self.vr[n] for n in ("delta_h", "delta_v", "sigma", "thrust_input")]
+        if controls == list(range(controls[0], controls[0] + 4)):
+            self._controls, self._copy_controls = self.real[controls[0]:controls[0] + 4], None
+        else:
+            self._controls, self._copy_controls = np.zeros(4), np.array(controls)
+        # where the model's output array goes: OUTPUT_VECTOR's values into one slice of
+        # the storage when the table lists them in its order (it does), else by index
         where = {(key, i): self.vr[name] for name, _, _, key, i in _OUTPUTS}
         where[("depth", None)] = self.vr["depth"]
         where[("depth_rate", None)] = self.vr["depth_rate"]
@@ -168,30 +173,30 @@ class Vehicle(SupercavSlave):
         consecutive = vrs == list(range(vrs[0], vrs[0] + len(vrs)))
         self._out_index = (slice(vrs[0], vrs[0] + len(vrs)) if consecutive
                            else np.array(vrs, dtype=np.intp))
+        self._n_out = len(vrs)
         self._vr_wetted = self.vr["planing.wetted_sections"]
         self._immersion = self.view("section[{}].immersion")
-        self._refresh_controls()
-        model.initialize(self._inputs)
+        model.bind_inputs(self._controls, stations)
+        if self._copy_controls is not None:
+            self._controls[:] = self.real[self._copy_controls]
+        model.initialize(VehicleInputs.from_stations(*self._controls.tolist()[:3], stations,
+                                                     thrust=float(self._controls[3])))
         return model
-
-    def _refresh_controls(self) -> None:
-        real, inputs = self.real, self._inputs
-        dh, dv, sigma, thrust = (float(real[vr]) for vr in self._vr_controls)
-        inputs.delta_h, inputs.delta_v, inputs.sigma, inputs.thrust = dh, dv, sigma, thrust
 
     def initialize_outputs(self) -> None:
         self._publish()
 
     def _publish(self) -> None:
-        model = self.model
-        self.real[self._out_index] = model.output_vector()
-        immersion, wetted = model.section_state()
-        self.other[self._vr_wetted] = wetted
-        self._immersion[:] = immersion
+        out = self.model.output_array()
+        n = self._n_out
+        self.real[self._out_index] = out[:n]
+        self._immersion[:] = out[n:n + K]
+        self.other[self._vr_wetted] = int(out[n + K])
 
     def step(self, time: float, dt: float) -> None:
-        self._refresh_controls()
-        self.model.advance(dt, self._inputs)
+        if self._copy_controls is not None:
+            self._controls[:] = self.real[self._copy_controls]
+        self.model.advance_bound(dt)
         self._publish()
 
     def get_model_state(self) -> dict[str, Any]:

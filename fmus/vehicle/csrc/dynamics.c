@@ -53,7 +53,10 @@ enum {
     P_X,      /* body x */
     P_CY, P_SY,  /* y_m = -offset / l_bc: from the cavity centre toward the section */
     P_EPS, P_L, P_U,  /* eps, l_bc, u = sin^2(B/2) = h / l_bc */
+    P_IL, P_E1,  /* 1 / l_bc, eps / l_bc^2 */
     P_RA,     /* rho S_b times the quadrature weight */
+    P_MY, P_MZ, P_MR,  /* added masses rho S_b (u (2 - u), u^2, 2 u), weighted */
+    P_KY,     /* 2 rho S_b (1 - u): d m_y / du */
     P_AY, P_AZ, P_OY_S, P_OZ_S, P_RD, P_EPS_S, P_RD_S, P_R_SS, P_SIGMA_B,
     N_POINT
 };
@@ -118,7 +121,7 @@ static int add_point(const vehicle_model *m, prepared *pr, const double *q0, con
     for (r = 0; r < N_ROWS; r++)  /* the stations' quadratic: q + d (q' + d q''/2) */
         g[r] = q0[r * k + i] + d * (q1[r * k + i] + (0.5 * d) * q2[r * k + i]);
     eps = g[R] - rb;
-    l = hypot(g[OY], g[OZ]);
+    l = sqrt(g[OY] * g[OY] + g[OZ] * g[OZ]);
     h = l - eps;
     if (h < 0.0) {  /* inside the wetted part up to the edge's accuracy: put on the wall */
         eps = l;
@@ -132,7 +135,13 @@ static int add_point(const vehicle_model *m, prepared *pr, const double *q0, con
     p[P_EPS] = eps;
     p[P_L] = l;
     p[P_U] = h / l;
+    p[P_IL] = 1.0 / l;
+    p[P_E1] = eps / (l * l);
     p[P_RA] = (m->rho * PI) * rb * rb * w;
+    p[P_MY] = p[P_RA] * p[P_U] * (2.0 - p[P_U]);
+    p[P_MZ] = p[P_RA] * p[P_U] * p[P_U];
+    p[P_MR] = 2.0 * p[P_RA] * p[P_U];
+    p[P_KY] = 2.0 * p[P_RA] * (1.0 - p[P_U]);
     p[P_AY] = g[AY];
     p[P_AZ] = g[AZ];
     p[P_RD] = g[RD];
@@ -196,7 +205,7 @@ static int prepare(const vehicle_model *m, const double *controls, const double 
     *wetted = 0;
     for (i = 0; i < k; i++) {  /* station geometry: eps, l_bc, h (§7) */
         double eps = st[R * k + i] - m->station_rb[i];
-        double h = hypot(st[OY * k + i], st[OZ * k + i]) - eps;
+        double oy = st[OY * k + i], oz = st[OZ * k + i], h = sqrt(oy * oy + oz * oz) - eps;
         if (st[R * k + i] < 0.0)
             return 2;
         if (eps <= 0.0 && h > 0.0)
@@ -225,7 +234,7 @@ static int prepare(const vehicle_model *m, const double *controls, const double 
             double d = ds[j], g[4];
             for (r = 0; r < 4; r++)
                 g[r] = st[r * k + i] + d * (d1[r * k + i] + (0.5 * d) * d2[r * k + i]);
-            h[j] = hypot(g[OY], g[OZ]) - (g[R] - rbs[j]);
+            h[j] = sqrt(g[OY] * g[OY] + g[OZ] * g[OZ]) - (g[R] - rbs[j]);
         }
         for (s = 0; s < m->n_sub; s++) {
             double ha = h[2 * s], hm = h[2 * s + 1], hb = h[2 * s + 2];
@@ -251,8 +260,8 @@ static int prepare(const vehicle_model *m, const double *controls, const double 
         int64_t n;
         for (n = 0; n < pr->n_points; n++) {
             const double *p = m->points + N_POINT * n;
-            double u = p[P_U], x = p[P_X], cy = p[P_CY], sy = p[P_SY];
-            double mz = p[P_RA] * u * u, dm = p[P_RA] * u * (2.0 - u) - mz;
+            double x = p[P_X], cy = p[P_CY], sy = p[P_SY];
+            double mz = p[P_MZ], dm = p[P_MY] - mz;
             double tyy = mz + dm * cy * cy, tyz = dm * cy * sy, tzz = mz + dm * sy * sy;
             /* J = [[1, 0, 0, x], [0, 1, -x, 0]] on (dvy, dvz, dwy, dwz) */
             double jt[4][2] = {{1.0, 0.0}, {0.0, 1.0}, {0.0, -x}, {x, 0.0}};
@@ -293,21 +302,21 @@ static void planing_load(const prepared *pr, const double *v, const double *w, d
     gen[0] = gen[1] = gen[2] = gen[3] = 0.0;
     for (n = 0; n < pr->n_points; n++) {
         const double *p = m->points + N_POINT * n;
-        double x = p[P_X], cy = p[P_CY], sy = p[P_SY], eps = p[P_EPS], l = p[P_L];
-        double u = p[P_U], ra = p[P_RA], sigma_b = p[P_SIGMA_B] * vx;
+        double x = p[P_X], cy = p[P_CY], sy = p[P_SY], il = p[P_IL], ra = p[P_RA];
+        double sigma_b = p[P_SIGMA_B] * vx;
         /* plane velocities relative to the cavity centre, and their explicit rates */
         double wy = v[1] + x * w[2] - p[P_AY] - vx * p[P_OY_S];
         double wz = v[2] - x * w[1] - p[P_AZ] - vx * p[P_OZ_S];
         double v_r = -(p[P_RD] + vx * p[P_EPS_S]);
         double dv_r = -(2.0 * vx * p[P_RD_S] + vx * vx * p[P_R_SS] + dvx * p[P_EPS_S]);
         /* added masses m_y, m_z, m_R and their rates (du/dt = (eps V_y + V_R l) / l^2) */
-        double m_y = ra * u * (2.0 - u), m_z = ra * u * u, m_r = 2.0 * ra * u;
+        double m_y = p[P_MY], m_z = p[P_MZ], m_r = p[P_MR];
         double v_y = cy * wy + sy * wz, v_z = -sy * wy + cy * wz;
-        double du = (eps * v_y + v_r * l) / (l * l);
-        double dm_y = 2.0 * ra * (1.0 - u) * du + sigma_b * m_y;
-        double dm_z = 2.0 * ra * u * du + sigma_b * m_z;
+        double du = p[P_E1] * v_y + v_r * il;
+        double dm_y = p[P_KY] * du + sigma_b * m_y;
+        double dm_z = m_r * du + sigma_b * m_z;  /* 2 rho S_b u du */
         double dm_r = 2.0 * ra * du + sigma_b * m_r;
-        double gamma = v_z / l;  /* the immersion frame turns at V_z / l_bc */
+        double gamma = v_z * il;  /* the immersion frame turns at V_z / l_bc */
         double dv_y = cy * cx + sy * cz + gamma * v_z;
         double dv_z = -sy * cx + cy * cz - gamma * v_y;
         double p_y = m_y * v_y + m_r * v_r, p_z = m_z * v_z;
