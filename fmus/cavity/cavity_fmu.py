@@ -15,6 +15,8 @@ the collapse itself.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..common import constants as c
@@ -23,8 +25,8 @@ from ..common.errors import ModelValidityError
 from ..common.fmu_base import Fmi2Status, SupercavSlave
 from ..common.variables import Var, vector
 from . import compiled
-from .inputs import CavityInputs
-from .model import CavityModel
+from .inputs import INPUT_NAMES, CavityInputs
+from .model import OUTPUTS, SCALARS, CavityModel
 from .params import CavityParams
 from .stations import GEOMETRY_FIELDS
 
@@ -46,6 +48,7 @@ _GEOMETRY = (
      "station, body z", "axis_velocity_z"),
 )
 
+# (name, unit, description, the model's output: model.OUTPUTS, in its order)
 _SCALAR_OUTPUTS = (
     ("cavity.length", "m", "cavity length from the cavitator to the closure", "length"),
     ("cavity.max_diameter", "m", "largest cavity diameter", "max_diameter"),
@@ -61,6 +64,7 @@ _SCALAR_OUTPUTS = (
      "leakage_volume_flow"),
     ("leakage.mass_flow", "kg/s", "gas leakage mass flow", "leakage_mass_flow"),
 )
+_X = SCALARS.index("x")
 
 # (name, unit, description, min); a bound of 0 on a quantity that must be positive leaves
 # the exact message to CavityParams' own checks.
@@ -145,16 +149,19 @@ class Cavity(SupercavSlave):
             drift_force=self.value("drift_force"))
         model = CavityModel(params)
         if model.kernels == "numpy":
-            self.log("Cavity: running the numpy code, the same numbers slower (compiled "
-                     f"kernels: {native.reason(compiled.NAME)})")
-        # The inputs object holds live views of the input storage: no copying per step.
-        self._inputs = CavityInputs(
-            cavitator_position=self.view("cavitator.position.{}"),
-            cavitator_velocity=self.real[self.vr["cavitator.velocity.x"]:
-                                         self.vr["cavitator.velocity.z"] + 1],
-            attitude=self.view("attitude.{}"),
-            cavitator_force=self.view("cavitator.force.{}"))
-        self._warned_position = False
+            self.log("Cavity: running the numpy code, the same numbers to rounding, slower "
+                     f"(compiled kernel: {native.reason(compiled.NAME)})")
+        vr = self.vr
+        # where each packed input (inputs.INPUT_NAMES) sits in the Real storage; the last,
+        # the pressure override, is replaced by nan when it is not in use
+        self._input_vrs = np.array(
+            [vr[f"cavitator.position.{c}"] for c in "xyz"]
+            + [vr[f"cavitator.velocity.{c}"] for c in "xyz"]
+            + [vr[f"attitude.{a}"] for a in ("phi", "theta", "psi")]
+            + [vr[f"cavitator.force.{c}"] for c in "xyz"]
+            + [vr["ventilation.mass_flow"], vr["ambient_pressure.override"]], dtype=np.intp)
+        assert len(self._input_vrs) == len(INPUT_NAMES)
+        self._vr_use = vr["ambient_pressure.use_override"]
         # the six geometry rows sit one after the other in the storage, in the order of
         # StationGeometry's fields: the model writes them as one (6, K) block
         first = self.blocks[_GEOMETRY[0][0]].start
@@ -162,71 +169,76 @@ class Cavity(SupercavSlave):
                 != [first + i * K for i in range(len(_GEOMETRY))]
                 or [attr for *_, attr in _GEOMETRY] != list(GEOMETRY_FIELDS)):
             raise AssertionError("Cavity: the station outputs are not one block")
-        self._geometry = self.real[first:first + len(_GEOMETRY) * K].reshape(-1, K)
-        self._scalars = [(self.vr[name], attr) for name, _, _, attr in _SCALAR_OUTPUTS]
-        self._vr_flow = self.vr["ventilation.mass_flow"]
-        self._vr_override = self.vr["ambient_pressure.override"]
-        self._vr_use = self.vr["ambient_pressure.use_override"]
-        self._vr_regime = self.vr["cavity.regime"]
-        self._vr_slices = self.vr["cavity.slices"]
-        self._vr_collapsed = self.vr["cavity.collapsed"]
+        model.share_geometry(self.real[first:first + len(_GEOMETRY) * K].reshape(-1, K))
+        # the scalar outputs: one block of the storage in the order of model.OUTPUTS
+        first = self.vr[_SCALAR_OUTPUTS[0][0]]
+        if ([self.vr[name] for name, *_ in _SCALAR_OUTPUTS]
+                != list(range(first, first + len(OUTPUTS)))
+                or [attr for *_, attr in _SCALAR_OUTPUTS] != list(OUTPUTS)):
+            raise AssertionError("Cavity: the scalar outputs are not one block")
+        model.share_outputs(self.real[first:first + len(OUTPUTS)])
+        self._vr_regime = vr["cavity.regime"]
+        self._vr_slices = vr["cavity.slices"]
+        self._vr_collapsed = vr["cavity.collapsed"]
         self._stop_on_collapse = self.value("stop_on_collapse")
-        self._refresh_inputs()
-        model.initialize(self._inputs)
+        self._warned_position = False
+        self._take_inputs(model)
+        model.initialize(_unpacked(model.packed_inputs))
         return model
 
-    def _refresh_inputs(self) -> None:
-        real, inputs = self.real, self._inputs
-        inputs.ventilation_mass_flow = float(real[self._vr_flow])
-        inputs.ambient_pressure_override = float(real[self._vr_override])
-        inputs.use_pressure_override = bool(self.other[self._vr_use])
+    def _take_inputs(self, model: CavityModel) -> None:
+        u = model.packed_inputs
+        self.real.take(self._input_vrs, out=u)
+        if not self.other[self._vr_use]:
+            u[-1] = math.nan
 
     def initialize_outputs(self) -> None:
+        self.model.advance_packed(0)
         self._publish()
         if self.model.collapsed:
             self.log(f"Cavity: the initial cavity ({self.model.length:.3f} m) is shorter than "
                      f"the body ({self.model.params.body_length} m)")
 
     def _publish(self) -> None:
-        model, real = self.model, self.real
-        for vr, attr in self._scalars:
-            real[vr] = getattr(model, attr)
-        self.other[self._vr_regime] = int(model.regime)
-        self.other[self._vr_slices] = int(model.n_slices)
-        self.other[self._vr_collapsed] = bool(model.collapsed)
-        # the geometry where the stations are at the end of the step: the cavitator moved
-        # along its velocity, the attitude held
-        model.station_geometry_into(self._inputs.cavitator_velocity, self._inputs.attitude,
-                                    self._geometry)
+        """The integer and boolean outputs (the model writes the Real ones in place)."""
+        model, other = self.model, self.other
+        other[self._vr_regime] = model.regime
+        other[self._vr_slices] = model.n_slices
+        other[self._vr_collapsed] = model.collapsed
 
     def step(self, time: float, dt: float) -> None:
-        self._refresh_inputs()
-        inputs = self._inputs
-        measured = inputs.cavitator_position
-        flown = self.model.cavitator_position
-        if measured[0] < flown[0] - 1e-9 * max(1.0, abs(flown[0])):
+        model = self.model
+        self._take_inputs(model)
+        flown_x = model.scalars.item(_X) if not self._warned_position else 0.0
+        # the geometry where the stations are at the end of the step: the cavitator moved
+        # along its velocity, the attitude held; none when the run stops on a collapse
+        if model.advance_packed(model.steps_for(dt), True, self._stop_on_collapse):
             # The slices lie where the cavitator already passed; an input position behind
             # that (held constant by a tool that does not drive it, say) would fold the
             # cavity onto itself, so the cavity flies on its own along the velocity.
             if not self._warned_position:
                 self.log(f"Cavity: at t = {time:.6g} s cavitator.position.x = "
-                         f"{measured[0]:.6g} m lies behind where the cavitator already was "
-                         f"({flown[0]:.6g} m); the cavity integrates the velocity instead "
-                         "while that lasts", Fmi2Status.warning)
+                         f"{model.packed_inputs[0]:.6g} m lies behind where the cavitator "
+                         f"already was ({flown_x:.6g} m); the cavity integrates the velocity "
+                         "instead while that lasts", Fmi2Status.warning)
                 self._warned_position = True
-            inputs.cavitator_position = flown
-        try:
-            self.model.advance(dt, inputs)
-        finally:
-            inputs.cavitator_position = measured
-        collapsed = self.model.collapsed
-        if collapsed and self._stop_on_collapse:
+        if self._stop_on_collapse and model.collapsed:
             self.other[self._vr_collapsed] = True
             raise ModelValidityError(
-                f"the cavity collapsed: its length {self.model.length:.3f} m is shorter than "
-                f"the body ({self.model.params.body_length:.3f} m), so the planing-force "
+                f"the cavity collapsed: its length {model.length:.3f} m is shorter than "
+                f"the body ({model.params.body_length:.3f} m), so the planing-force "
                 "model no longer holds (set stop_on_collapse = false to go on)")
         self._publish()
 
     def get_model_state(self) -> dict[str, np.ndarray]:
         return self.model.get_state()
+
+
+def _unpacked(u: np.ndarray) -> CavityInputs:
+    """CavityInputs holding the packed inputs `u` (inputs.INPUT_NAMES)."""
+    override = u.item(13)
+    return CavityInputs(cavitator_position=u[0:3].copy(), cavitator_velocity=u[3:6].copy(),
+                        attitude=u[6:9].copy(), cavitator_force=u[9:12].copy(),
+                        ventilation_mass_flow=u.item(12),
+                        ambient_pressure_override=override if override == override else 0.0,
+                        use_pressure_override=override == override)

@@ -1,5 +1,6 @@
-"""Cavity gas: isothermal ideal gas, p_c = p_g + p_v with p_g = m R T / Vc (physics
-reference section 4, **H**), the blow-off limit, and the leakage of the current state."""
+"""Cavity gas: isothermal ideal gas, p_c = p_g + p_v with p_g = m R T / Vc, the mass
+balance dm/dt = mdot_in - rho_g Q_out (the paper's Eq. 4 in mass form, docs/physics.md §4,
+**H**), the blow-off limit, and the leakage of the current state (leakage.py)."""
 
 from __future__ import annotations
 
@@ -57,3 +58,12 @@ class GasLaw:
                                          self.gamma, self.twin_vortex)
             return mass, vented, p_g, sigma_v, sigma_c, q_out, p_g / self.rt * q_out, regime
         return mass, vented, p_g, sigma_v, sigma_c, 0.0, 0.0, NATURAL
+
+
+def exchange(mass: float, injected: float, leak_mass_flow: float,
+             dt: float) -> tuple[float, float]:
+    """One step of dm/dt = mdot_in - rho_g Q_out (docs/physics.md §4) with the leakage
+    mass flow held: (the new mass, the mass leaked). The leak is clipped to the gas there
+    is, so no mass goes negative."""
+    leak = min(leak_mass_flow * dt, mass + injected)
+    return mass + injected - leak, leak

@@ -93,3 +93,26 @@ def unpack(inputs: CavityInputs) -> tuple[float, ...]:
     else:
         out.append(math.nan)
     return tuple(out)
+
+
+INPUT_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "fx", "fy", "fz", "mdot",
+               "p_override")
+"""The packed inputs (what `unpack` returns, and the model's `packed_inputs` array holds):
+launch position and velocity, attitude, body-frame cavitator force, injected mass flow and
+the ambient pressure override (nan: hydrostatic)."""
+
+_PACKED_FIELDS = (("cavitator_position", "m", 0), ("cavitator_velocity", "m/s", 3),
+                  ("attitude", "rad", 6), ("cavitator_force", "N", 9))
+
+
+def check_packed(u: np.ndarray) -> None:
+    """Raise ModelInputError, with the message `unpack` gives, for what `unpack` refuses in
+    packed inputs (the compiled kernel refuses the same and leaves the message to this)."""
+    values = u.tolist()
+    for name, unit, first in _PACKED_FIELDS:
+        for k in range(3):
+            validation.finite(f"{name}[{k}]", values[first + k], unit)
+    unpack_pose(values[0:3], values[3:6], values[6:9])
+    validation.non_negative("ventilation_mass_flow", values[12], "kg/s")
+    if values[13] == values[13]:
+        validation.positive("ambient_pressure_override", values[13], "Pa")

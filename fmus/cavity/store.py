@@ -30,32 +30,54 @@ STATE_NAMES = ("area", "area_step", "gap", "drift_y", "drift_z", "half_drift_ste
 # area_step = dt dS/dt; half_drift_step = u dt / 2 (trapezoid increments of the drift).
 
 
-class SliceStore:
-    """Arrays and indices of the live slices (see module docstring)."""
+N_WORK = 11
+"""Scratch rows of the station lookup (the compiled kernel's; stations.py needs none)."""
 
-    def __init__(self, max_slices: int) -> None:
+
+class SliceStore:
+    """Arrays and indices of the live slices (see module docstring).
+
+    The indices lo, n_open, has_marker live in the int64 array `slots` (the compiled
+    kernel reads and writes them there); `slots` may be a view the model owns."""
+
+    def __init__(self, max_slices: int, slots: np.ndarray | None = None) -> None:
         self.max_slices = max_slices
         self.cap = 2 * max_slices + 4  # room to compact without overlap
         self.birth = np.zeros((N_BIRTH, self.cap))
         self.state = np.zeros((N_STATE, self.cap))
-        # Scratch rows reused every step so that the step allocates nothing.
-        self.tmp_a = np.zeros(self.cap)
-        self.tmp_b = np.zeros(self.cap)
-        self.cum = np.zeros(self.cap)
-        self.mask = np.zeros(self.cap, dtype=bool)
+        self.work = np.zeros((N_WORK, self.cap))
+        self.slots = np.zeros(3, dtype=np.int64) if slots is None else slots
         self.reset()
 
-    def reset(self) -> None:
-        self.lo = self.cap
-        self.n_open = 0
-        self.has_marker = False
-        self.forget_order()
+    @property
+    def lo(self) -> int:
+        """Column of the youngest slice."""
+        return self.slots.item(0)
 
-    def forget_order(self) -> None:
-        """Columns [a, b) of `ordered` have been checked to have non-increasing birth x
-        (stations.station_geometry); a birth leaves them as they are, a compaction or a
-        restored state does not."""
-        self.ordered = (self.cap, self.cap)
+    @lo.setter
+    def lo(self, value: int) -> None:
+        self.slots[0] = value
+
+    @property
+    def n_open(self) -> int:
+        """Number of open slices (columns lo .. lo + n_open - 1)."""
+        return self.slots.item(1)
+
+    @n_open.setter
+    def n_open(self, value: int) -> None:
+        self.slots[1] = value
+
+    @property
+    def has_marker(self) -> bool:
+        """Whether the closed marker follows the open slices."""
+        return bool(self.slots.item(2))
+
+    @has_marker.setter
+    def has_marker(self, value: bool) -> None:
+        self.slots[2] = int(bool(value))
+
+    def reset(self) -> None:
+        self.slots[:] = (self.cap, 0, 0)
 
     @property
     def hi(self) -> int:
@@ -65,10 +87,7 @@ class SliceStore:
         """Guarantee free columns at lo - 1 and lo - 2 (compacting if needed): the birth
         takes the first, the step uses the second as the cavitator's section."""
         if self.n_open + 1 > self.max_slices:
-            raise ModelValidityError(
-                f"the cavity needs more than max_slices = {self.max_slices} slices "
-                "(cavity too long for the slice store: increase CavityParams.max_slices or dt)"
-            )
+            raise overflow(self.max_slices)
         if self.lo <= 1:
             lo, hi = self.lo, self.hi
             n = hi - lo
@@ -76,12 +95,6 @@ class SliceStore:
             self.birth[:, new_lo:] = self.birth[:, lo:hi]
             self.state[:, new_lo:] = self.state[:, lo:hi]
             self.lo = new_lo
-            self.forget_order()
-
-    def close_at(self, j: int) -> None:
-        """Slice lo + j has closed: it becomes the marker, older slices leave the cavity."""
-        self.n_open = j
-        self.has_marker = True
 
     def get_state(self) -> dict[str, np.ndarray]:
         lo, hi = self.lo, self.hi
@@ -106,7 +119,13 @@ class SliceStore:
                 f"cavity state does not fit this model (slices {n}, lo {lo}, capacity {self.cap})"
             )
         # Restore at the same columns so compaction happens at the same step as before.
-        self.lo, self.n_open, self.has_marker = lo, n_open, bool(has_marker)
-        self.forget_order()
+        self.slots[:] = (lo, n_open, has_marker)
         self.birth[:, lo:lo + n] = birth
         self.state[:, lo:lo + n] = live
+
+
+def overflow(max_slices: int) -> ModelValidityError:
+    return ModelValidityError(
+        f"the cavity needs more than max_slices = {max_slices} slices "
+        "(cavity too long for the slice store: increase CavityParams.max_slices or dt)"
+    )

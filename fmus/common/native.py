@@ -1,11 +1,10 @@
 """Optional compiled kernels: C sources of the package built into a shared library and
 loaded with ctypes.
 
-The numpy code stays the reference. A kernel repeats its arithmetic operation for
-operation (IEEE double, no fused multiply-add, no reassociation, the same libm calls), so
-that the two give the same numbers bit for bit; the tests compare them on every path.
-The library is only a way to pay the per-call price of numpy once per step instead of
-some seventy times.
+The numpy code stays the reference: a model's kernel is plain C of the same equations,
+with the C library's maths, and its tests hold it to the reference within a stated
+tolerance (rounding level), not bit for bit. The library is a way to pay Python's and
+numpy's per-call price once per step instead of dozens of times.
 
 Where the library comes from, first found:
 1. beside the sources, as `_<name>_<hash>.so`: what `supercav build` puts into each FMU;
@@ -31,8 +30,8 @@ from pathlib import Path
 MODE_ENV = "SUPERCAV_KERNELS"
 CACHE_ENV = "SUPERCAV_CACHE_DIR"
 MODES = ("auto", "numpy", "compiled")
-# IEEE semantics: no contraction into FMA (x86-64 has none at this baseline, other
-# targets may), no fast-math; -O2 vectorises element-wise loops without changing them.
+# Plain IEEE double arithmetic: no fast-math (which may drop NaN and infinity checks),
+# no contraction into fused multiply-adds (the same rounding on every target), -O2.
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off", "-fno-fast-math",
           "-fno-strict-aliasing")
 _SUFFIX = ".dll" if sys.platform == "win32" else ".so"
