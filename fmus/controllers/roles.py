@@ -36,6 +36,9 @@ DEPTH_INPUTS = (
     Var("depth", "input", "m", "measured depth (positive down)", 0.0, min=-10.0, max=1000.0),
     Var("depth_rate", "input", "m/s", "rate of depth (positive going down)", 0.0,
         min=-500.0, max=500.0),
+    Var("turn_rate", "input", "rad/s", "rate of the turn being flown, either side (the "
+        "heading guidance's planned rate), for the trim of the turn; 0: level flight", 0.0,
+        min=-10.0, max=10.0),
 )
 DEPTH_OUTPUTS = (
     Var("theta_ref", "output", "rad", "pitch angle command for the pitch loop"),

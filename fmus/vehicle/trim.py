@@ -56,6 +56,7 @@ from ..cavity.model import CavityModel
 from ..cavity.params import CavityParams
 from ..cavity.stations import GEOMETRY_FIELDS
 from ..common.errors import ModelInputError, ModelValidityError
+from ..common.frames import rotation_body_to_launch
 from .attitude import quat_from_euler
 from .model import VehicleModel
 from .params import VehicleInputs, VehicleParams
@@ -304,6 +305,49 @@ def steady_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.nd
     return block, cav, np.asarray(geometry.inside)
 
 
+CAVITY_PATHS = ("straight", "circle")
+"""How a turn's cavity is built: "straight", the steady cavity of the turning pose laid along
+the cavitator's present velocity (steady_cavity_for); "circle", that cavity then advanced by
+the Cavity model itself while the cavitator flies the turn's circle, for CIRCLE_AGES cavity
+ages, so that every slice was born on the circle (about ten times the cost)."""
+CIRCLE_AGES = 1.5
+
+
+def turning_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.ndarray,
+                       mass_flow: float, turn_rate: float, centre_of_mass: np.ndarray,
+                       ) -> tuple[np.ndarray, CavityModel, np.ndarray]:
+    """steady_cavity_for's result for a vehicle in a steady turn at `turn_rate` (rad/s about
+    the launch vertical) whose centre of mass is at `centre_of_mass` moving along launch x:
+    the cavity model starts from its steady cavity CIRCLE_AGES cavity ages back on the circle
+    and advances, one internal step at a time, with the cavitator's position, velocity and
+    yaw rotated along the circle (its body force is the same all the way round)."""
+    position = np.asarray(model.cavitator_position, dtype=float)
+    velocity = np.asarray(model.cavitator_velocity, dtype=float)
+    force = np.asarray(model.cavitator_force, dtype=float)
+    speed = float(np.linalg.norm(model.velocity_launch))
+    centre = np.asarray(centre_of_mass, dtype=float) - np.array([0.0, 0.0, speed / turn_rate])
+    phi, theta, psi = (float(a) for a in attitude)
+
+    def inputs(t: float) -> CavityInputs:
+        turned = rotation_body_to_launch(0.0, 0.0, turn_rate * t)
+        return CavityInputs(cavitator_position=centre + turned @ (position - centre),
+                            cavitator_velocity=turned @ velocity,
+                            attitude=np.array([phi, theta, psi + turn_rate * t]),
+                            cavitator_force=force, ventilation_mass_flow=mass_flow)
+
+    _, straight, _ = steady_cavity_for(model, params, attitude, mass_flow)
+    cp = dataclasses.replace(params, initial_state="steady")
+    n = int(math.ceil(CIRCLE_AGES * straight.length / speed / cp.dt))
+    cav = CavityModel(cp, kernels="numpy")
+    cav.initialize(inputs(-n * cp.dt))
+    for k in range(n, 0, -1):
+        cav.advance(cp.dt, inputs(-k * cp.dt))
+    now = inputs(0.0)
+    geometry = cav.station_geometry(now)
+    block = np.vstack([getattr(geometry, f) for f in GEOMETRY_FIELDS])
+    return block, cav, np.asarray(geometry.inside)
+
+
 def _describe(condition: TrimCondition) -> str:
     cavity = (f"cavity {condition.cavity_length:g} m" if condition.cavity_length is not None
               else f"sigma_c {condition.sigma_c:g}")
@@ -317,7 +361,11 @@ class _Evaluator:
     in a turn, (yaw, delta_v)."""
 
     def __init__(self, condition: TrimCondition, vehicle: VehicleParams,
-                 cavity: CavityParams) -> None:
+                 cavity: CavityParams, cavity_path: str = "straight") -> None:
+        if cavity_path not in CAVITY_PATHS:
+            raise ModelInputError(f"cavity_path = {cavity_path!r}: expected one of "
+                                  f"{CAVITY_PATHS}")
+        self.cavity_path = cavity_path
         self.condition = condition
         self.cavity_params = dataclasses.replace(cavity, initial_state="steady")
         self.vehicle_params = dataclasses.replace(vehicle, thrust_mode="input")
@@ -364,8 +412,13 @@ class _Evaluator:
             self.vehicle_params, delta_h=delta_h, delta_v=delta_v, sigma=self.sigma_c))
         p_inf = self.cavity_params.ambient_pressure(float(m.cavitator_position[1]))
         mdot = steady.mass_flow(self.sigma_c, p_inf, self.condition.speed, self.cavity_params)
-        block, cav, inside = steady_cavity_for(m, self.cavity_params,
-                                               np.array([0.0, theta, yaw]), mdot)
+        if self.cavity_path == "circle" and self.condition.turn_rate != 0.0:
+            block, cav, inside = turning_cavity_for(
+                m, self.cavity_params, np.array([0.0, theta, yaw]), mdot,
+                self.condition.turn_rate, np.array([0.0, -self.condition.depth, 0.0]))
+        else:
+            block, cav, inside = steady_cavity_for(m, self.cavity_params,
+                                                   np.array([0.0, theta, yaw]), mdot)
         if not np.all(inside):
             raise NoTrimError(
                 f"the steady cavity ({cav.length:.3f} m) does not reach every body station: "
@@ -472,7 +525,8 @@ def turn_guess(level: TrimPoint, turn_rate: float) -> tuple[float, float, float,
 
 def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
                cavity: CavityParams | None = None, guess: tuple[float, ...] | None = None,
-               max_iter: int = 60, lateral: bool | None = None) -> TrimPoint:
+               max_iter: int = 60, lateral: bool | None = None,
+               cavity_path: str = "straight") -> TrimPoint:
     """Steady level flight or a steady level turn for `condition` (see the module
     docstring); NoTrimError when none exists or the search does not converge to
     ACCELERATION_TOL.
@@ -481,12 +535,13 @@ def solve_trim(condition: TrimCondition, vehicle: VehicleParams | None = None,
     in a turn; `lateral=True` solves for all four in straight flight too (the symmetric
     answer, yaw = delta_v = 0, is then found rather than assumed). `guess` has as many
     values as there are unknowns; by default a two-force balance for level flight and the
-    level trim turned toward the turn's centre for a turn (turn_guess)."""
+    level trim turned toward the turn's centre for a turn (turn_guess). `cavity_path` says
+    how a turn's cavity is built (CAVITY_PATHS)."""
     vp = vehicle if vehicle is not None else VehicleParams()
     cp = cavity if cavity is not None else CavityParams(station_s=tuple(vp.station_s),
                                                         body_length=vp.body_length)
     lateral = condition.turn_rate != 0.0 if lateral is None else bool(lateral)
-    ev = _Evaluator(condition, vp, cp)
+    ev = _Evaluator(condition, vp, cp, cavity_path)
     if guess is not None:
         start = tuple(float(v) for v in guess)
     elif lateral:
@@ -561,12 +616,21 @@ SCHEDULE_LENGTHS = (1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4)
 in the length: 0.1 m steps)."""
 
 
+TURN_SPEEDS = (55.0, 70.0, 85.0)
+TURN_LENGTHS = (1.6, 1.8, 2.0, 2.2, 2.4)
+TURN_ACCELERATIONS = (2.5, 5.0, 7.5, 10.0, 12.5)
+"""The turn grid, coarser in speed and length than the level one: it holds the change of the
+trim from level flight, which varies slowly with both (within 0.4 mrad of the solver between
+its points at 1 g), over lateral accelerations to 1.27 g."""
+
+
 def trim_schedule(speeds: tuple[float, ...] = SCHEDULE_SPEEDS,
                   lengths: tuple[float, ...] = SCHEDULE_LENGTHS,
                   vehicle: VehicleParams | None = None, cavity: CavityParams | None = None,
-                  ) -> dict[str, Any]:
+                  turn: bool = True) -> dict[str, Any]:
     """Trim pitch, rudder and thrust over a grid of speeds (m/s) and cavity lengths (m):
-    the table a depth controller interpolates for its trim feed-forward."""
+    the table a depth controller interpolates for its trim feed-forward; with `turn`, also
+    the steady turn's change of it (turn_trim_schedule) under the key "turn"."""
     theta = np.empty((len(speeds), len(lengths)))
     delta_h = np.empty_like(theta)
     thrust = np.empty_like(theta)
@@ -578,7 +642,42 @@ def trim_schedule(speeds: tuple[float, ...] = SCHEDULE_SPEEDS,
             theta[i, j], delta_h[i, j], thrust[i, j] = point.theta, point.delta_h, point.thrust
             guess = (point.theta, point.delta_h)
         guess = (float(theta[i, 0]), float(delta_h[i, 0]))
+    table: dict[str, Any] = {
+        "speed_m_s": [float(v) for v in speeds],
+        "cavity_length_m": [float(v) for v in lengths], "depth_m": SCHEDULE_DEPTH,
+        "theta_rad": theta.tolist(), "delta_h_rad": delta_h.tolist(),
+        "thrust_N": thrust.tolist()}
+    if turn:
+        table["turn"] = turn_trim_schedule(vehicle=vehicle, cavity=cavity)
+    return table
+
+
+def turn_trim_schedule(speeds: tuple[float, ...] = TURN_SPEEDS,
+                       lengths: tuple[float, ...] = TURN_LENGTHS,
+                       accelerations: tuple[float, ...] = TURN_ACCELERATIONS,
+                       vehicle: VehicleParams | None = None,
+                       cavity: CavityParams | None = None) -> dict[str, Any]:
+    """The steady level turn against level flight over speeds (m/s), cavity lengths (m) and
+    lateral accelerations V r (m/s^2, to port; a starboard turn is the mirror image, the
+    same pitch and the opposite yaw and vertical rudder): the change of the trim pitch, and
+    the turn's yaw and vertical rudder, arrays (speeds, lengths, accelerations)."""
+    shape = (len(speeds), len(lengths), len(accelerations))
+    pitch_change, yaw, delta_v = np.empty(shape), np.empty(shape), np.empty(shape)
+    for i, v in enumerate(speeds):
+        for j, length in enumerate(lengths):
+            level = solve_trim(TrimCondition(float(v), SCHEDULE_DEPTH, float(length)),
+                               vehicle, cavity)
+            guess: tuple[float, ...] | None = None
+            for k, a in enumerate(accelerations):
+                condition = TrimCondition.for_lateral_acceleration(
+                    float(v), SCHEDULE_DEPTH, float(a), cavity_length=float(length))
+                point = solve_trim(condition, vehicle, cavity,
+                                   guess=guess or turn_guess(level, condition.turn_rate))
+                guess = (point.theta, point.delta_h, point.yaw, point.delta_v)
+                pitch_change[i, j, k] = point.theta - level.theta
+                yaw[i, j, k], delta_v[i, j, k] = point.yaw, point.delta_v
     return {"speed_m_s": [float(v) for v in speeds],
-            "cavity_length_m": [float(v) for v in lengths], "depth_m": SCHEDULE_DEPTH,
-            "theta_rad": theta.tolist(), "delta_h_rad": delta_h.tolist(),
-            "thrust_N": thrust.tolist()}
+            "cavity_length_m": [float(v) for v in lengths],
+            "lateral_acceleration_m_s2": [float(a) for a in accelerations],
+            "pitch_change_rad": pitch_change.tolist(), "yaw_rad": yaw.tolist(),
+            "delta_v_rad": delta_v.tolist()}

@@ -10,7 +10,15 @@ import pytest
 
 from fmus.common.errors import ModelInputError
 from fmus.vehicle.linearize import STATES, linearize
-from fmus.vehicle.trim import ACCELERATION_TOL, TrimCondition, solve_trim
+from fmus.vehicle.params import VehicleInputs
+from fmus.vehicle.trim import (
+    ACCELERATION_TOL,
+    TrimCondition,
+    _Evaluator,
+    solve_trim,
+    steady_cavity_for,
+    turning_cavity_for,
+)
 
 ONE_G = 9.81
 
@@ -105,3 +113,45 @@ def test_linear_model_about_the_turn(port_turn) -> None:
     assert "steady turn at 0.140143 rad/s" in text
     modes = model.modes()
     assert len(modes) >= 5 and not any(m["unstable"] for m in modes)
+
+
+def test_the_cavity_flown_round_the_circle_is_the_straight_one_bent_by_the_sagitta(
+        port_turn) -> None:
+    """The Cavity model advanced along the turn's circle lays its slices on the circle: at
+    a station s behind the cavitator the axis lies s^2 / 2R further toward the centre (port,
+    -z) than in the straight steady cavity, R the cavitator's radius; radius and vertical
+    offset stay (what the trim's default straight cavity leaves out, docs/vehicle.md)."""
+    t = port_turn
+    ev = _Evaluator(t.condition, t.vehicle_params, t.cavity_params)
+    m = ev._set(t.theta, t.yaw, VehicleInputs.no_contact(ev.vehicle_params, t.delta_h,
+                                                         t.delta_v, sigma=ev.sigma_c))
+    straight, _, _ = steady_cavity_for(m, ev.cavity_params, np.array(t.attitude), t.mass_flow)
+    bent, cav, inside = turning_cavity_for(m, ev.cavity_params, np.array(t.attitude),
+                                           t.mass_flow, t.condition.turn_rate, t.position)
+    assert np.all(inside) and cav.length == pytest.approx(1.8, abs=1e-3)
+    s = np.asarray(t.vehicle_params.station_s) - t.vehicle_params.cavitator_s
+    radius = np.linalg.norm(m.cavitator_velocity) / t.condition.turn_rate
+    np.testing.assert_allclose(bent[3] - straight[3], -s ** 2 / (2.0 * radius), rtol=0.02)
+    np.testing.assert_allclose(bent[0], straight[0], atol=1e-7)
+    np.testing.assert_allclose(bent[2], straight[2], atol=1e-6)
+
+
+def test_the_shipped_turn_schedule_is_the_turn_trim_of_todays_models(level, port_turn) -> None:
+    """The turn block of fmus/controllers/data/trim_schedule.json (`supercav trim
+    --schedule`) against the solver: at one of its points, and interpolated at 1 g."""
+    from fmus.controllers.trim_schedule import TrimSchedule, scheduled_turn_pitch
+    from fmus.vehicle.trim import SCHEDULE_DEPTH
+
+    from .test_trim import SHIPPED_SCHEDULE
+
+    schedule = TrimSchedule.load(SHIPPED_SCHEDULE)
+    assert schedule.turn is not None
+    accelerations, change = schedule.turn.profile(70.0, 1.8)
+    k = int(np.flatnonzero(accelerations == 10.0)[0])
+    point = solve_trim(TrimCondition.for_lateral_acceleration(70.0, SCHEDULE_DEPTH, 10.0,
+                                                              cavity_length=1.8))
+    assert change[k] == pytest.approx(point.theta - level.theta, abs=2e-6)
+    accelerations, pitch = scheduled_turn_pitch(SHIPPED_SCHEDULE, 70.0, 1.8)
+    assert pitch[0] == pytest.approx(level.theta, abs=2e-6)
+    assert float(np.interp(ONE_G, accelerations, pitch)) == pytest.approx(port_turn.theta,
+                                                                          abs=3e-4)
