@@ -1,4 +1,5 @@
-"""Attitude as a unit quaternion, with the project's y-z-x Euler angles as its outputs.
+"""Attitude as a unit quaternion, with the project's y-z-x Euler angles as its outputs
+(docs/physics.md §8, §11).
 
 The quaternion q = (q0, q1, q2, q3), scalar first, rotates body vectors into the launch
 frame: v_launch = R(q) v_body, R(q) = R_LB of fmus/common/frames.py. Integrating q instead

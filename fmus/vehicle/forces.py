@@ -1,11 +1,12 @@
-"""Gravity (paper Eqs. 5-6) and the cavitator force (Eqs. 7-10), in the body frame.
+"""Gravity (paper Eqs. 5-6) and the cavitator force (Eqs. 7-10), in the body frame
+(docs/physics.md §6).
 
 Body frame: origin at the centre of mass, x forward along the axis, y up, z starboard
 (docs/conventions.md). Points on the axis are given by their body x coordinate,
 x = cg_s - s (positive ahead of the centre of mass).
 
-These are the readable reference forms; the integrator in model.py evaluates the same
-expressions on Python floats for speed, and the tests check that the two agree.
+These are the reference forms model.py calls in every RK4 stage; csrc/dynamics.c repeats
+them for the compiled step (tests/fmus/vehicle/test_kernel.py holds the two together).
 """
 
 from __future__ import annotations

@@ -16,13 +16,13 @@ current state and the last inputs (`_loads`, `_outputs`).
 Two implementations of one step, the same equations:
 - this module with forces.py, planing.py, rigid_body.py and attitude.py: the reference,
   written to be read, which every option runs;
-- csrc/dynamics.c, one C function that does a whole advance for the default planing law
-  (Paryshev, integrated over the wetted length, either planing frame, either thrust mode,
-  any body profile): the preparation from the station inputs, the RK4 steps and the
-  outputs of output_vector() and section_state(). The tests hold it to the reference
-  within a stated tolerance (tests/fmus/vehicle/test_kernel.py); the other planing laws
-  run the reference. outputs(), the per-section outputs and state_derivative() are
-  always the reference's (they are not on the per-step path).
+- csrc/dynamics.c, one C function that does a whole advance for Paryshev's planing law
+  (integrated over the wetted length, the default, or at the wetted stations; either
+  planing frame, either thrust mode, any body profile): the preparation from the station
+  inputs, the RK4 steps and the outputs of output_vector() and section_state(). The tests
+  hold it to the reference within a stated tolerance (tests/fmus/vehicle/test_kernel.py);
+  the Logvinovich law runs the reference. outputs(), the per-section outputs and
+  state_derivative() are always the reference's (they are not on the per-step path).
 
 Frames, signs and names: docs/conventions.md; equations and choices: docs/vehicle.md.
 """
@@ -49,10 +49,10 @@ from .rigid_body import (
     OMEGA,
     QUAT,
     VEL,
+    mass_matrix,
     newton_euler_rhs,
     normalized_quaternion,
     rk4_step,
-    solve_accelerations,
 )
 
 _DURATION_RTOL = 1e-9
@@ -73,9 +73,9 @@ class _KernelModel(ctypes.Structure):
     _fields_ = [(name, ctypes.c_double) for name in (
         "mass", "jx", "jy", "jz", "gravity", "rho", "xc", "cavitator_area", "cx0", "dt",
         "cg_s")] + [(name, ctypes.c_int64) for name in (
-            "cancel_drag", "water_plane", "n_stations", "n_sub", "n_knots")] + [
+            "cancel_drag", "water_plane", "n_stations", "n_sub", "n_knots", "sections")] + [
         (name, ctypes.c_void_p) for name in (
-            "station_s", "station_rb", "stencil", "d1", "d2", "d_samples", "rb_samples",
+            "station_s", "lengths", "station_rb", "stencil", "d1", "d2", "d_samples", "rb_samples",
             "knots_s", "knots_r", "points")]
 
 
@@ -87,6 +87,7 @@ class _Kernel:
         p = model.params
         k = model.n_stations
         quad = model._quad
+        n_sub = quad.n_sub if quad is not None else 0
         size = lib.vehicle_model_size
         size.argtypes, size.restype = (), ctypes.c_int64
         if size() != ctypes.sizeof(_KernelModel):
@@ -105,18 +106,21 @@ class _Kernel:
             "station_s": np.ascontiguousarray(model.station_s, dtype=float),
             "station_rb": np.ascontiguousarray(model.body_radius, dtype=float),
             "stencil": first, "d1": np.ascontiguousarray(w1), "d2": np.ascontiguousarray(w2),
-            "d_samples": np.ascontiguousarray(quad.d_samples),
-            "rb_samples": np.ascontiguousarray(quad.rb_samples),
+            "lengths": np.ascontiguousarray(p.section_lengths(), dtype=float),
+            # the sections law has no sub-sections: one unused sample per station
+            "d_samples": np.ascontiguousarray(quad.d_samples if quad else np.zeros((k, 1))),
+            "rb_samples": np.ascontiguousarray(quad.rb_samples if quad else np.zeros((k, 1))),
             "knots_s": np.ascontiguousarray(ks, dtype=float),
             "knots_r": np.ascontiguousarray(kr, dtype=float),
-            "points": np.zeros((2 * quad.n_sub * k, lib.vehicle_point_fields())),
+            "points": np.zeros((max(2 * n_sub, 1) * k, lib.vehicle_point_fields())),
         }
         self.model = _KernelModel(
             mass=p.mass, jx=p.inertia[0], jy=p.inertia[1], jz=p.inertia[2],
             gravity=p.gravity, rho=p.rho, xc=model._xc, cavitator_area=model._sn, cx0=p.cx0,
             dt=p.dt, cg_s=p.cg_s, cancel_drag=int(p.thrust_mode == "cancel_drag"),
-            water_plane=int(model._water_plane), n_stations=k, n_sub=quad.n_sub,
-            n_knots=ks.size, **{name: native.pointer(a) for name, a in self.arrays.items()})
+            water_plane=int(model._water_plane), n_stations=k, n_sub=n_sub,
+            n_knots=ks.size, sections=int(quad is None),
+            **{name: native.pointer(a) for name, a in self.arrays.items()})
         vp = ctypes.c_void_p
         # a function object of this model's own, keeping the GIL (the step is short)
         self.step = ctypes.PYFUNCTYPE(ctypes.c_int, vp, vp, vp, vp, vp, vp, ctypes.c_int64,
@@ -195,17 +199,17 @@ class VehicleModel(CopiedByState):
         lib = native.library(KERNEL_NAME, KERNEL_SOURCES, kernels)
         if lib is None:
             return None
-        if self._quad is None:
-            native.refuse(KERNEL_NAME, "the compiled step covers the default planing law "
-                          "(paryshev, planing_integration 'exact'); "
-                          f"{self.params.planing_law!r} / "
-                          f"{self.params.planing_integration!r} run the numpy code", kernels)
+        if self.params.planing_law != "paryshev":
+            native.refuse(KERNEL_NAME, "the compiled step covers Paryshev's planing law; "
+                          f"planing_law {self.params.planing_law!r} runs the numpy code",
+                          kernels)
             return None
         for name in ("vehicle_point_fields", "vehicle_max_stations", "vehicle_max_subsections"):
             getattr(lib, name).argtypes, getattr(lib, name).restype = (), ctypes.c_int64
+        n_sub = self._quad.n_sub if self._quad is not None else 0
         if (self.n_stations > lib.vehicle_max_stations()
-                or self._quad.n_sub > lib.vehicle_max_subsections()):
-            native.refuse(KERNEL_NAME, f"{self.n_stations} stations of {self._quad.n_sub} "
+                or n_sub > lib.vehicle_max_subsections()):
+            native.refuse(KERNEL_NAME, f"{self.n_stations} stations of {n_sub} "
                           f"sub-sections: more than the compiled step's arrays hold "
                           f"({lib.vehicle_max_stations()}, {lib.vehicle_max_subsections()})",
                           kernels)
@@ -487,6 +491,8 @@ class VehicleModel(CopiedByState):
         self._mass4 = (pl.added_mass_matrix(points)
                        if points is not None and p.planing_law == "paryshev"
                        else np.zeros((4, 4)))
+        # the accelerations solve M a = rhs with this matrix in every stage: inverted once
+        self._mass6_inv = np.linalg.inv(mass_matrix(p.mass, self._inertia, self._mass4))
         dh, dv, sigma, thrust = self._controls.tolist()
         self._nc = forces.cavitator_normal(dh, dv)
         self._cx = forces.cavitator_drag_coefficient(p.cx0, sigma)
@@ -547,7 +553,7 @@ class VehicleModel(CopiedByState):
                 f, _, _ = pl.logvinovich_point_forces(tw, p.rho, v, w)
             planing = pl.generalized_force(tw[pl.T_X], f)
             rhs[_PLANE] += planing
-        acc6 = solve_accelerations(p.mass, self._inertia, rhs, self._mass4)
+        acc6 = self._mass6_inv @ rhs
         # the planing load with its added-mass reaction -M_a a (docs/physics.md §8)
         planing_total = planing - self._mass4 @ acc6[_PLANE]
         return {"rotation": r, "gravity": gravity, "v_c": v_c, "f_c": f_c, "m_c": m_c,

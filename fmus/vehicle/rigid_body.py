@@ -1,4 +1,5 @@
-"""6-DOF rigid-body equations (paper Eqs. 16-17) about the centre of mass, and RK4.
+"""6-DOF rigid-body equations (paper Eqs. 16-17) about the centre of mass, and RK4
+(docs/physics.md §8).
 
 The paper writes the momentum equations about the geometric centre f with the offset r_gf
 to the centre of mass g (K = J_f w + r_gf x m v_f). Taking the reference point at g makes
@@ -27,22 +28,35 @@ N_STATE = 13
 POS, VEL, QUAT, OMEGA = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross costs tens of microseconds on them)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def newton_euler_rhs(mass: float, inertia: np.ndarray, v: np.ndarray, omega: np.ndarray,
                      force: np.ndarray, moment: np.ndarray) -> np.ndarray:
     """Right-hand side [F - m w x v, M - w x J w] (6,) of the equations above."""
     jw = inertia * omega
-    return np.concatenate([force - mass * np.cross(omega, v), moment - np.cross(omega, jw)])
+    return np.concatenate([force - mass * cross(omega, v), moment - cross(omega, jw)])
+
+
+def mass_matrix(mass: float, inertia: np.ndarray,
+                mass4: np.ndarray | None = None) -> np.ndarray:
+    """diag(m, m, m, Jx, Jy, Jz) plus the 4x4 added mass on (vy, vz, wy, wz), (6, 6)."""
+    m6 = np.diag([mass, mass, mass, *inertia])
+    if mass4 is not None:
+        idx = np.array([1, 2, 4, 5])
+        m6[np.ix_(idx, idx)] += np.asarray(mass4)
+    return m6
 
 
 def solve_accelerations(mass: float, inertia: np.ndarray, rhs: np.ndarray,
                         mass4: np.ndarray | None = None) -> np.ndarray:
     """[dv/dt, dw/dt] (6,) from the rigid mass matrix plus the 4x4 added mass on
     (vy, vz, wy, wz)."""
-    m6 = np.diag([mass, mass, mass, *inertia])
-    if mass4 is not None:
-        idx = np.array([1, 2, 4, 5])
-        m6[np.ix_(idx, idx)] += np.asarray(mass4)
-    return np.linalg.solve(m6, rhs)
+    return np.linalg.solve(mass_matrix(mass, inertia, mass4), rhs)
 
 
 def state_derivative(y: np.ndarray, mass: float, inertia: np.ndarray,

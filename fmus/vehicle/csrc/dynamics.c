@@ -1,4 +1,4 @@
-/* One advance of VehicleModel (fmus/vehicle/model.py) for the default planing law, compiled:
+/* One advance of VehicleModel (fmus/vehicle/model.py) for Paryshev's planing law, compiled:
  * the preparation from the station inputs, the RK4 steps and the outputs, in one call.
  *
  * The numpy code (model.py, forces.py, planing.py, rigid_body.py, attitude.py) is the
@@ -6,8 +6,9 @@
  * cited to docs/physics.md, and is tested against it to a tolerance
  * (tests/fmus/vehicle/test_kernel.py), not bit for bit: sums and products may round
  * differently. Covered: Paryshev's force integrated over the wetted length
- * (planing_integration "exact", planing.WettedQuadrature), either planing frame, either
- * thrust mode, any piecewise-linear body profile. The other laws run the numpy code.
+ * (planing_integration "exact", planing.WettedQuadrature, the default) or at the wetted
+ * stations ("sections"), either planing frame, either thrust mode, any piecewise-linear
+ * body profile. The Logvinovich law runs the numpy code.
  *
  * vehicle_step(m, controls_in, stations_in, controls, stations, y, n, done, out):
  *   controls_in (4: delta_h, delta_v, sigma, thrust), stations_in (6 x K, the rows of
@@ -28,14 +29,16 @@
 typedef struct {
     double mass, jx, jy, jz, gravity, rho, xc, cavitator_area, cx0, dt, cg_s;
     int64_t cancel_drag, water_plane, n_stations, n_sub, n_knots;
+    int64_t sections;          /* planing_integration "sections": each wetted station */
     const double *station_s;   /* K */
+    const double *lengths;     /* K: section lengths (the sections law's weights) */
     const double *station_rb;  /* K: body radius at the stations */
     const int64_t *stencil;    /* K: first of the three stations of each gradient stencil */
     const double *d1, *d2;     /* K x 3: their weights for d/ds and d2/ds2 */
     const double *d_samples;   /* K x (2 n_sub + 1): sub-section ends and middles, s - s_i */
     const double *rb_samples;  /* K x (2 n_sub + 1): body radius there */
     const double *knots_s, *knots_r;  /* the body profile */
-    double *points;            /* (2 n_sub K) x N_POINT: the quadrature points, see below */
+    double *points;            /* (max(2 n_sub, 1) K) x N_POINT: the points, see below */
 } vehicle_model;
 
 enum { MAX_STATIONS = 64, MAX_SUB = 16 };
@@ -226,7 +229,15 @@ static int prepare(const vehicle_model *m, const double *controls, const double 
         }
     pr->m = m;
     pr->n_points = 0;
-    for (i = 0; i < k; i++) {  /* the wetted part of each sub-section, two Gauss points */
+    if (m->sections) {  /* the midpoint rule: each wetted station, weighted by its length */
+        for (i = 0; i < k; i++)
+            if (immersion[i] > 0.0 && add_point(m, pr, st, d1, d2, i, 0.0, m->lengths[i]))
+                return 3;
+        i = k;  /* no quadrature */
+    } else {
+        i = 0;
+    }
+    for (; i < k; i++) {  /* the wetted part of each sub-section, two Gauss points */
         const double *ds = m->d_samples + ns * i, *rbs = m->rb_samples + ns * i;
         double h[2 * MAX_SUB + 1];
         int64_t s;

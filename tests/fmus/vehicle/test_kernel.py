@@ -8,7 +8,7 @@ compared.
 
 Why these tolerances. Both codes evaluate the same formulas in IEEE double precision;
 they differ only in the order of the roundings (sums over up to 80 quadrature points, the
-4 x 4 added-mass solve by an inverse in C and by LAPACK in numpy, products grouped
+4 x 4 added-mass inverse by Gauss-Jordan in C and by LAPACK in numpy, products grouped
 differently), each worth half an ulp, 1.1e-16 relative. The largest amplification is in
 the planing force: per point the momentum rate is a sum of terms that cancel to about
 1 % (a factor 100), summed over up to 80 points (a factor 80 in the worst case, ~9 for
@@ -124,6 +124,8 @@ def test_default_law_step_by_step() -> None:
 
 
 @pytest.mark.parametrize("params", [
+    {"planing_integration": "sections"},
+    {"planing_integration": "sections", "planing_frame": "station"},
     {"planing_frame": "station"},
     {"thrust_mode": "input"},
     {"body_profile_s": (0.0, 0.3, 1.0), "body_profile_r": (0.004, 0.012, 0.016)},
@@ -167,12 +169,12 @@ def test_outputs_after_set_state_and_evaluate() -> None:
     _compare(ref, fast, "after evaluate")
 
 
-def test_the_other_laws_run_the_reference(monkeypatch: pytest.MonkeyPatch) -> None:
-    for params in ({"planing_integration": "sections"}, {"planing_law": "logvinovich"}):
-        assert VehicleModel(VehicleParams(**params)).kernels == "numpy"
-        assert "default planing law" in native.reason(KERNEL_NAME)
-        with pytest.raises(native.KernelUnavailable, match="default planing law"):
-            VehicleModel(VehicleParams(**params), kernels="compiled")
+def test_the_logvinovich_law_runs_the_reference() -> None:
+    params = VehicleParams(planing_law="logvinovich")
+    assert VehicleModel(params).kernels == "numpy"
+    assert "Paryshev's planing law" in native.reason(KERNEL_NAME)
+    with pytest.raises(native.KernelUnavailable, match="Paryshev's planing law"):
+        VehicleModel(params, kernels="compiled")
 
 
 @pytest.mark.parametrize(("change", "error", "match"), [
