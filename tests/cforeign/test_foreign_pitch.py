@@ -113,7 +113,9 @@ def test_the_file_map_and_undeclared_units(fmu_dir, tmp_path, reference):
 
 def _libcosim_reason() -> str | None:
     if importlib.util.find_spec("libcosimpy") is None:
-        return "libcosimpy is not installed"
+        if sys.version_info < (3, 11):
+            return "libcosimpy 0.0.6 has no wheel for Python 3.10 (the test extra skips it there)"
+        return "libcosimpy is not installed (pip install -e \".[test]\")"
     return None
 
 

@@ -376,6 +376,7 @@ def test_main_loop_export_says_what_it_loses(main_loop) -> None:
     assert "gauss-seidel" in text and "Jacobi" in text
 
 
+@needs_libcosim
 def test_main_loop_ssp_in_libcosim_within_1_percent(main_loop, tmp_path: Path) -> None:
     path, depth, _ = main_loop
     got = _libcosim_in_child(path, MAIN_LOOP_STOP, 1e-3, ["vehicle.depth"],
