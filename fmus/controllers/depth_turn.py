@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -66,6 +66,22 @@ class TurnTrimDepthLoop(DepthLoop):
         if level is not None:
             self.params = level
         super().reset()
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        state = dict(super().get_state())
+        state["turn_trim_pitch"] = np.array(self.params.trim_pitch)
+        return state
+
+    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """DepthLoop's state and the trim pitch of the last step (what signals() shows until
+        the next step takes the trim for its own turn rate)."""
+        rest = dict(state)
+        if "turn_trim_pitch" not in rest:
+            raise ModelInputError(f"{self._name}: state has no 'turn_trim_pitch'")
+        trim = float(np.asarray(rest.pop("turn_trim_pitch")))
+        super().set_state(rest)
+        self.params = (self._level if trim == self._level.trim_pitch
+                       else dataclasses.replace(self._level, trim_pitch=trim))
 
     def trim_for(self, turn_rate: float) -> float:
         """The trim pitch, rad, of a steady turn at `turn_rate` (rad/s, either side)."""

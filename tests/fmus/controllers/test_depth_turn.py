@@ -61,3 +61,14 @@ def test_bad_profiles_and_inputs_are_refused() -> None:
     loop = TurnTrimDepthLoop(trim_pitch=LEVEL, **PROFILE)
     with pytest.raises(ModelInputError, match="turn_rate"):
         loop.step(1e-3, depth_ref=5.0, depth=0.0, depth_rate=0.0, turn_rate=math.nan)
+
+
+def test_state_restores_the_turn_trim_and_the_run_repeats() -> None:
+    loop = TurnTrimDepthLoop(trim_pitch=LEVEL, **PROFILE)
+    _run(loop, 10.0 / 70.0)
+    state = loop.get_state()
+    later = _run(loop, 5.0 / 70.0)
+    other = TurnTrimDepthLoop(trim_pitch=LEVEL, **PROFILE)
+    other.set_state(state)
+    assert other.signals()["trim_pitch"] == pytest.approx(0.0315)
+    assert _run(other, 5.0 / 70.0) == later
