@@ -109,6 +109,10 @@ def check_packed(u: np.ndarray) -> None:
     """Raise ModelInputError, with the message `unpack` gives, for what `unpack` refuses in
     packed inputs (the compiled kernel refuses the same and leaves the message to this)."""
     values = u.tolist()
+    override = values[13]
+    if (math.isfinite(sum(values[:13])) and values[3] > 0.0 and values[12] >= 0.0
+            and (override != override or 0.0 < override < math.inf)):
+        return  # the usual case: nothing to name
     for name, unit, first in _PACKED_FIELDS:
         for k in range(3):
             validation.finite(f"{name}[{k}]", values[first + k], unit)

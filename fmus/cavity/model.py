@@ -57,6 +57,7 @@ of those names)."""
  _DT) = range(len(SCALARS))
 _STEP, _REGIME, _INITIALIZED = range(3)
 _N_STATE_INTS = 3  # get_state's "ints": step, regime, initialized
+_FROZEN, _OUTPUTS, _GUARD, _AT_INPUT, _HOLD = (int(f) for f in Flags)
 # advance_packed's flags, by geometry + hold_when_collapsed (plain ints: cheap to pass on)
 _PACKED_FLAGS = (int(Flags.GUARD_POSITION), int(Flags.GUARD_POSITION | Flags.OUTPUTS),
                  int(Flags.GUARD_POSITION | Flags.OUTPUTS | Flags.HOLD_OUTPUTS_WHEN_COLLAPSED))
@@ -236,7 +237,7 @@ class CavityModel(CopiedByState):
             if n == 0:
                 unpack_pose(u[0:3], u[3:6], u[6:9])
             check_packed(u)
-            self._check_ambient(tuple(u.tolist()), 0 if flags & Flags.FROZEN else n)
+            self._check_ambient(tuple(u.tolist()), 0 if flags & _FROZEN else n)
             raise ModelInputError(f"the cavity model refused its inputs {u.tolist()}")
         t = self.index.item(_STEP) * self.params.dt
         bad = self._kernel.call.bad_value
@@ -253,23 +254,23 @@ class CavityModel(CopiedByState):
 
     def _steps_numpy(self, n: int, flags: Flags) -> bool:
         u = tuple(self.packed_inputs.tolist())
-        frozen = bool(flags & Flags.FROZEN)
+        frozen = bool(flags & _FROZEN)
         replaced = False
         if n > 0:
             check_packed(self.packed_inputs)
             if not frozen:
                 self._check_ambient(u, n)
             x_flown = self.scalars.item(_X)
-            if flags & Flags.GUARD_POSITION and u[0] < x_flown - 1e-9 * max(1.0, abs(x_flown)):
+            if flags & _GUARD and u[0] < x_flown - 1e-9 * max(1.0, abs(x_flown)):
                 u = tuple(self.scalars[_X:_Z + 1].tolist()) + u[3:]
                 replaced = True
             if not frozen:
                 self._refresh_pressure(u)
             self._run_numpy(n, u, frozen)
-        if flags & Flags.OUTPUTS and not (flags & Flags.HOLD_OUTPUTS_WHEN_COLLAPSED
+        if flags & _OUTPUTS and not (flags & _HOLD
                                           and self.collapsed):
             self.outputs[:] = [getattr(self, name) for name in OUTPUTS]
-            pose = u if flags & Flags.GEOMETRY_AT_INPUT else (
+            pose = u if flags & _AT_INPUT else (
                 tuple(self.scalars[_X:_Z + 1].tolist()) + u[3:])
             self.inside[:] = station_geometry_into(self.store, self.params, pose,
                                                    self.scalars.item(_X_CLOSURE),
@@ -321,7 +322,7 @@ class CavityModel(CopiedByState):
         2-5). frozen=True holds p_c and exchanges no gas (the steady pre-roll)."""
         prm, sto, sc = self.params, self.store, self.scalars
         held = slices.held_inputs(u, prm)
-        dt, sn, s_close = prm.dt, prm.cavitator_area, prm.closure_area
+        dt, sn, s_close = prm.dt, held.sn, prm.closure_area
         step = self.index.item(_STEP)
         path, mass, p_c, m_out = (sc.item(i) for i in (_PATH, _MASS, _P_C, _M_OUT))
         injected, leaked, vented = sc.item(_INJECTED), sc.item(_LEAKED), sc.item(_VENTED)
@@ -354,7 +355,7 @@ class CavityModel(CopiedByState):
                 if j < n_open - 1:  # a pinched-off bubble leaves with its share of the gas
                     shed = 0.5 * float(ahead_2[n_open - 1] - ahead_2[j])
                 sto.n_open, sto.has_marker = j, True
-            slices.drift(sto, lo, hi, ahead_2, prm)
+            slices.drift(sto, lo, hi, ahead_2, held, prm)
             if sto.n_open:
                 p_cl, x_cl, piece = slices.closure_point(sto, s_close)
                 vol = 0.5 * float(ahead_2[sto.n_open - 1]) + piece

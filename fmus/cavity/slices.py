@@ -48,6 +48,8 @@ class HeldInputs:
     u_birth_y: float
     u_birth_z: float
     """Half-step drift increments u dt / 2 of a new slice (S = Sn, nothing ahead of it)."""
+    sn: float
+    """The cavitator's area pi Rn^2, m^2: a new slice's, and the bound S >= Sn of the drift."""
 
 
 def held_inputs(u: tuple[float, ...], params: CavityParams) -> HeldInputs:
@@ -67,7 +69,7 @@ def held_inputs(u: tuple[float, ...], params: CavityParams) -> HeldInputs:
         # dS/dt(0) = (2 pi / A) sqrt(Cx) Rn V (§2)
         rate_fac=2.0 * math.pi / prm.icsep_a * prm.cavitator_radius * speed * prm.dt,
         two_v_over_dt=two_v_over_dt,
-        u_birth_y=fy_r / (two_v_over_dt * sn), u_birth_z=fz_r / (two_v_over_dt * sn))
+        u_birth_y=fy_r / (two_v_over_dt * sn), u_birth_z=fz_r / (two_v_over_dt * sn), sn=sn)
 
 
 def drift_force(form: str, velocity: tuple[float, float, float],
@@ -125,7 +127,7 @@ def birth(store: st.SliceStore, held: HeldInputs, params: CavityParams, k: int, 
     store.birth[:, lo] = (step * dt, held.x0 + held.vx * t_k, y_b, held.z0 + held.vz * t_k,
                           path, held.speed, p_b, held.pkd_fac * p_b, held.two_v_over_dt,
                           held.fy_r, held.fz_r, cx)
-    store.state[:, lo] = (params.cavitator_area, held.rate_fac * math.sqrt(cx), 0.0, 0.0, 0.0,
+    store.state[:, lo] = (held.sn, held.rate_fac * math.sqrt(cx), 0.0, 0.0, 0.0,
                           held.u_birth_y, held.u_birth_z)
     store.n_open += 1
 
@@ -162,7 +164,7 @@ def doubled_volume_ahead(store: st.SliceStore, lo: int, hi: int, sn: float) -> n
 
 
 def drift(store: st.SliceStore, lo: int, hi: int, volume_ahead_2: np.ndarray,
-          params: CavityParams) -> None:
+          held: HeldInputs, params: CavityParams) -> None:
     """Axis drift (paper Eq. 2 corrected, docs/physics.md §5):
     u_y = (g Vol_ahead - F_n,y / rho) / (V S), u_z = -F_n,z / rho / (V S), S >= Sn bounding
     1/R^2 near closure. The centre h advances by the trapezoid rule: the state holds the
@@ -171,7 +173,7 @@ def drift(store: st.SliceStore, lo: int, hi: int, volume_ahead_2: np.ndarray,
     h = z[st.HY:st.HZ + 1, lo:hi]
     half_steps = z[st.UYD:st.UZD + 1, lo:hi]
     h += half_steps
-    den = np.maximum(z[st.S, lo:hi], params.cavitator_area) * b[st.VOD, lo:hi]
+    den = np.maximum(z[st.S, lo:hi], held.sn) * b[st.VOD, lo:hi]
     half_steps[0] = b[st.FY, lo:hi] / den + volume_ahead_2 * (0.5 * params.gravity) / den
     half_steps[1] = b[st.FZ, lo:hi] / den
     h += half_steps

@@ -83,10 +83,19 @@ def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[f
     pos = np.asarray(u[0:3])[:, None] - s_k * r[:, 0:1]
     xk = pos[0]
     _check_order(store, lo, hi)
+    # Only the slices around the stations enter (two more on each side than the
+    # interpolation needs), so the cost hardly grows with the cavity's length.
+    x_oldest_first = store.birth[st.X, lo:hi][::-1]
+    n = hi - lo
+    j0 = max(int(x_oldest_first.searchsorted(xk.min())) - 2, 0)
+    j1 = min(int(x_oldest_first.searchsorted(xk.max())) + 2, n)
+    if j1 - j0 < 2:
+        j0, j1 = (0, 2) if j0 == 0 else (j1 - 2, j1)
+    window = slice(hi - j1, hi - j0)
     # per slice, oldest first (ascending x): radius, centre y and z (the rows with a
     # spatial slope), radius rate, the drift's half-step increments
-    b = store.birth[:, lo:hi][:, ::-1]
-    z = store.state[:, lo:hi][:, ::-1]
+    b = store.birth[:, window][:, ::-1]
+    z = store.state[:, window][:, ::-1]
     xs = b[st.X]
     radius = np.sqrt(np.maximum(z[st.S], 0.0) / math.pi)
     centre = b[st.Y:st.Z + 1] + z[st.HY:st.HZ + 1]

@@ -1,8 +1,11 @@
-"""The compiled kernels inside the FMUs: the same run as the numpy code, bit for bit.
+"""The compiled kernels inside the FMUs: the run of the numpy code, to rounding.
 
-The unit tests (tests/fmus/*/test_compiled*.py) compare the models; this compares whole
-co-simulations through the built FMUs, once with the kernels the FMUs bundle and once
-with SUPERCAV_KERNELS=numpy, which the FMUs read when they are instantiated."""
+The unit tests (tests/fmus/cavity/test_kernel.py, tests/fmus/vehicle/test_compiled.py)
+compare the models step by step; this compares whole co-simulations through the built
+FMUs, once with the kernels the FMUs bundle and once with SUPERCAV_KERNELS=numpy, which the
+FMUs read when they are instantiated. The kernels agree with the numpy code to rounding in
+each step, and these closed loops are stable over the runs below, so every recorded signal
+agrees to RUN_RTOL of its own scale (its largest magnitude over the run)."""
 
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ from fmus.common import native
 pytestmark = pytest.mark.skipif(compiled.library() is None,
                                 reason=f"no compiled kernels: {native.reason('cavity')}")
 
+RUN_RTOL = 1e-7
 NUMPY_NOTICES = ("Cavity: running the numpy code", "Vehicle: integrating with the Python")
 
 
@@ -56,7 +60,7 @@ def test_the_fmus_say_when_they_run_the_numpy_code(
     ("depth-dqn-adrc", 0.05, 1e-4),
     ("pitch-adrc-sine", 0.3, None),
 ])
-def test_fmu_runs_are_identical_with_and_without_the_kernels(
+def test_fmu_runs_agree_with_and_without_the_kernels(
         fmu_dir: Path, monkeypatch: pytest.MonkeyPatch, scenario: str, stop: float,
         step: float | None) -> None:
     fast = _run(fmu_dir, scenario, stop, step)
@@ -64,4 +68,7 @@ def test_fmu_runs_are_identical_with_and_without_the_kernels(
     slow = _run(fmu_dir, scenario, stop, step)
     assert fast.names == slow.names
     for name in fast.names:
-        assert np.array_equal(fast[name], slow[name], equal_nan=True), name
+        a, b = np.asarray(slow[name], dtype=float), np.asarray(fast[name], dtype=float)
+        scale = float(np.nanmax(np.abs(a), initial=0.0))
+        np.testing.assert_allclose(b, a, rtol=RUN_RTOL, atol=RUN_RTOL * scale, equal_nan=True,
+                                   err_msg=name)

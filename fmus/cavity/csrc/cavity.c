@@ -296,16 +296,7 @@ static int run_steps(cavity_call *c, const double *u, int64_t n_steps, int froze
             path += speed * dt;
             continue;
         }
-        /* Step 4: exact advance of every section for the held p_c */
-        {
-            const double pkd_pc = pkd_fac * p_c;
-            for (i = lo; i < hi; i++) {
-                const double a = b_pkd[i] - pkd_pc;
-                r_d[i] -= a;
-                r_s[i] = (r_s[i] + r_d[i]) + 0.5 * a;
-            }
-        }
-        if (!frozen) {  /* gas.py gas_exchange */
+        if (!frozen) {  /* gas.py exchange: dm = (mdot_in - rho_g Q_out) dt, clipped */
             double leak = m_out * dt;
             if (leak > mass + inj)
                 leak = mass + inj;
@@ -315,40 +306,47 @@ static int run_steps(cavity_call *c, const double *u, int64_t n_steps, int froze
         }
         step += 1;
         path += speed * dt;
-        r_w[lo] = path - b_p[lo];
-        /* Step 5: the closure is the first closed section counted from the cavitator */
+        r_w[lo] = path - b_p[lo];  /* the youngest slice's gap to the cavitator */
+        /* One pass over the live sections (model.py _run_numpy's Step 4 and Step 5):
+         * - Step 4, exact for the held p_c: S += D - dt^2 a / 2, D -= dt^2 a (Eq. 1);
+         * - the closure: the first section from the cavitator at the closure area;
+         * - acc = 2 Vol_ahead by the trapezoid rule, the cavitator's Sn closing the
+         *   first gap, and the axis drift (Eq. 2 corrected), trapezoid rule in time: u
+         *   holds the half-step increments u dt / 2. */
         j = -1;
-        for (i = lo; i < hi; i++)
-            if (r_s[i] <= s_close) {
-                j = i - lo;
-                break;
-            }
-        /* The trapezoid volume ahead of each section (acc = 2 Vol_ahead, the cavitator's
-         * Sn closing the first gap) and the axis drift (Eq. 2 corrected), trapezoid rule
-         * in time: u holds the half-step increments u dt / 2. */
         acc = 0.0;
         s_prev = sn;
-        s_max = r_s[lo];
+        s_max = -INFINITY;
         cum_open_end = cum_j = cum_before_j = 0.0;
-        for (i = lo; i < hi; i++) {
-            const double s_i = r_s[i];
-            const double inv_den = 1.0 / ((s_i > sn ? s_i : sn) * b_vod[i]);
-            acc += s_i * r_w[i] + s_prev * r_w[i];
-            s_prev = s_i;
-            if (i - lo == n_open - 1)
-                cum_open_end = acc;
-            if (i - lo == j - 1)
-                cum_before_j = acc;
-            if (i - lo == j)
-                cum_j = acc;
-            if (s_i > s_max)
-                s_max = s_i;
-            r_hy[i] += r_uy[i];
-            r_hz[i] += r_uz[i];
-            r_uy[i] = (b_fy[i] + acc * half_g) * inv_den;
-            r_uz[i] = b_fz[i] * inv_den;
-            r_hy[i] += r_uy[i];
-            r_hz[i] += r_uz[i];
+        {
+            const double pkd_pc = pkd_fac * p_c;
+            for (i = lo; i < hi; i++) {
+                const double a = b_pkd[i] - pkd_pc;
+                const double d_i = r_d[i] - a;
+                const double s_i = (r_s[i] + d_i) + 0.5 * a;
+                const double inv_den = 1.0 / ((s_i > sn ? s_i : sn) * b_vod[i]);
+                double uy, uz;
+                r_d[i] = d_i;
+                r_s[i] = s_i;
+                if (j < 0 && s_i <= s_close) {
+                    j = i - lo;
+                    cum_before_j = acc;
+                }
+                acc += s_i * r_w[i] + s_prev * r_w[i];
+                s_prev = s_i;
+                if (i - lo == n_open - 1)
+                    cum_open_end = acc;
+                if (i - lo == j)
+                    cum_j = acc;
+                if (s_i > s_max)
+                    s_max = s_i;
+                uy = (b_fy[i] + acc * half_g) * inv_den;
+                uz = b_fz[i] * inv_den;
+                r_hy[i] += r_uy[i] + uy;
+                r_hz[i] += r_uz[i] + uz;
+                r_uy[i] = uy;
+                r_uz[i] = uz;
+            }
         }
         shed = 0.0;
         if (j >= 0 && j < n_open) {
@@ -544,13 +542,12 @@ static int station_geometry(cavity_call *c, const double *pose)
         f[5][i] = state[UZD * cap + col];
     }
     for (i = 0; i + 1 < m; i++) {
-        double dx = xs[i + 1] - xs[i];
+        const double dx = xs[i + 1] - xs[i];
+        const double inv_dx = dx == 0.0 ? 0.0 : 1.0 / dx;  /* born at one point: no slope */
         int row;
         xm[i] = 0.5 * (xs[i + 1] + xs[i]);
-        if (dx == 0.0)
-            dx = INFINITY;  /* slices born at one point: no slope there */
         for (row = 0; row < 3; row++)
-            ch[row][i] = (f[row][i + 1] - f[row][i]) / dx;
+            ch[row][i] = (f[row][i + 1] - f[row][i]) * inv_dx;
     }
     for (k = 0; k < n_k; k++) {
         const double s = s_k[k];
