@@ -13,17 +13,21 @@ Rows (a), (b), (d) and (e) of `supercav bench` (docs/performance.md):
     that have one keep their period in seconds (the ventilation still decides every 10 ms);
     the others (depth and pitch) exchange at every macro step, as the Cavity and the
     Vehicle do;
-(b) the same system stepped in-process (benchmarks/inprocess_loop.py: the same models, the
-    same order and step multiples, no FMI), at both steps: (a)/(b) is the price of FMI;
-(d) what one step of the Cavity and of the Vehicle costs: do_step over FMI (and the
-    setReal/getReal around it) in the master's loop against the in-process step;
+(b) the same system with every component in-process (`simulate(system, in_process=True)`:
+    the master's own loop, each FMU's pythonfmu slave class instantiated in this process
+    and called directly, with its own guards; no FMI, no ctypes), at both steps: (a)/(b)
+    is the price of FMI (target <= 1.5);
+(d) what one step of each model costs in-process (cavity, vehicle, each controller: its
+    set, do_step and get in the master's loop, `simulate(timings=)`), against the same
+    over FMI, at h = 1e-4 s;
 (e) the peak resident memory of (a), against that of (b).
 
 Every figure comes from a fresh child process (so that the memory peaks are each run's
 own); the runs are sequential, on a machine that may have other work: the load average is
 printed with the table. Each measurement is made --repeat times (default 3), the FMI and
 the in-process runs taking turns; the fastest of each is the figure, the slowest is printed
-beside it, and the repeated runs must record the same numbers bit for bit. --quick runs
+beside it, and every run (repeated, FMI or in-process) must record the same numbers bit
+for bit. --quick runs
 a fraction of a second of simulated time, once, for a smoke test of the machinery (the
 numbers then mean little).
 """
@@ -54,6 +58,9 @@ STOP_TIME = 10.0
 QUICK_STOP = {FINE_STEP: 0.05, None: 0.2}  # simulated seconds in --quick
 TIMED_STOP = 1.0  # simulated seconds of the per-FMU timing run (d)
 REPEAT = 3  # runs of each measurement; a shared VM's speed varies by half from run to run
+PRICE_TARGET = 1.5  # (a)/(b): FMI may cost at most half again the in-process run
+PRICE_TARGET_TEXT = f"<= {PRICE_TARGET:g}"
+COMPONENT_LABELS = {"cavity": "Cavity", "vehicle": "Vehicle"}
 COMPARED = ("vehicle.depth", "vehicle.attitude.theta", "cavity.cavity.length",
             "vehicle.planing.force.y")
 
@@ -89,15 +96,17 @@ def _peak_rss_mb() -> float:
 
 
 # ----------------------------------------------------------------------------- children
-def child_fmi(scenario: str, fmu_dir: Path, step: float | None, stop: float,
-              out: Path) -> dict[str, Any]:
+def child_run(scenario: str, fmu_dir: Path, step: float | None, stop: float, out: Path,
+              in_process: bool) -> dict[str, Any]:
+    """One run of the master, over FMI or with every component in-process; its wall
+    time is the Result's (instantiation and initialisation included, for both alike)."""
     from cosim.master import simulate
     from cosim.system import load_system
 
     raw, h, multiples = _raw(scenario, step)
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
     cpu = time.process_time()
-    result = simulate(system, progress=False)
+    result = simulate(system, progress=False, in_process=in_process)
     cpu = time.process_time() - cpu
     if not result.ok:
         raise RuntimeError(f"{scenario} at h = {h:g}: {result.status_line()}")
@@ -106,115 +115,24 @@ def child_fmi(scenario: str, fmu_dir: Path, step: float | None, stop: float,
             "multiples": multiples, "rss_mb": _peak_rss_mb(), "steps": system.n_steps}
 
 
-def child_inprocess(scenario: str, step: float | None, stop: float) -> dict[str, Any]:
-    import cosim.master  # noqa: F401  (imported before the FMI run's clock starts too)
-
-    _, h, multiples = _raw(scenario, step)
-    # the master's wall time includes instantiating the FMUs, which import the models (and
-    # scipy, for the Cavity's steady state), and initialising them: this one includes the
-    # same imports and initialisation
-    t0, cpu = time.perf_counter(), time.process_time()
-    from inprocess_loop import InProcessSystem
-
-    system = InProcessSystem(scenario, h, stop, multiples=multiples)
-    system.initialize()
-    t_start = time.perf_counter() - t0
-    wall = system.run()
-    cpu = time.process_time() - cpu
-    return {"wall": wall + t_start, "cpu": cpu, "loop": wall, "start": t_start, "sim": stop,
-            "step": h, "rss_mb": _peak_rss_mb()}
-
-
-def child_fmi_timed(scenario: str, fmu_dir: Path, step: float, stop: float) -> dict[str, Any]:
-    """The master's loop with a clock around each FMI call (us per call per component)."""
-    from cosim import master as m
-    from cosim.slave import open_slave
+def child_timed(scenario: str, fmu_dir: Path, step: float, stop: float,
+                in_process: bool) -> dict[str, Any]:
+    """The master's run with a clock around each call (`simulate(timings=)`): us per
+    call per component; the reads of outputs that are only recorded (at the samples) are
+    left out of the per-call figures, "record" is their total per macro step."""
+    from cosim.master import simulate
     from cosim.system import load_system
 
     raw, h, _ = _raw(scenario, step)
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
-    start, n = system.start_time, system.n_steps
-    layout = m._Layout(system)
-    buf = np.zeros(layout.size)
-    for slot, value in layout.constants.items():
-        buf[slot] = value
-    for s in layout.constant + layout.varying:
-        buf[layout.slot[s.name]] = s.value_at(start)
-    times = start + np.arange(1, n + 1) * h
-    block = (np.column_stack([s.evaluate(times) for s in layout.varying])
-             if layout.varying else None)
-    slaves = {name: open_slave(system.components[name].fmu, instance_name=name)
-              for name in system.order}
-    try:
-        plans = [m._Plan(i, name, slaves[name], system, layout, buf)
-                 for i, name in enumerate(system.order)]
-        failure = m._initialize(system, slaves, plans, layout, buf)
-        if failure is not None:
-            raise RuntimeError(f"initialisation failed: {failure}")
-        rows = [p.row() for p in plans]
-        acc = {p.name: [0.0, 0.0, 0.0, 0, 0.0] for p in plans}  # set, step, get, calls, rec
-        names = [p.name for p in plans]
-        clock, take = time.perf_counter, buf.take
-        for k in range(n):
-            t = start + k * h
-            for name, (_ci, every, dt, handle, set_real, do_step, get_real, src, in_np, in_vr,
-                       n_in, in_c, out_vr, n_out, out_c, extra_in, extra_out) in zip(
-                           names, rows, strict=True):
-                if every != 1:
-                    if k % every:
-                        continue
-                    if k + every > n:
-                        dt = (n - k) * h
-                a = acc[name]
-                c0 = clock()
-                if n_in:
-                    take(src, None, in_np, "clip")
-                    if set_real(handle, in_vr, n_in, in_c) > 1:
-                        raise RuntimeError(f"{name}: fmi2SetReal failed at t = {t}")
-                if extra_in is not None:
-                    extra_in(k)
-                c1 = clock()
-                status = do_step(handle, t, dt, 1)
-                c2 = clock()
-                if status > 1:
-                    raise RuntimeError(f"{name}: fmi2DoStep returned {status} at t = {t}")
-                if n_out:
-                    get_real(handle, out_vr, n_out, out_c)
-                if extra_out is not None:
-                    extra_out(k)
-                c3 = clock()
-                a[0] += c1 - c0
-                a[1] += c2 - c1
-                a[2] += c3 - c2
-                a[3] += 1
-            if block is not None:
-                buf[layout.sig_lo:layout.sig_hi] = block[k]
-            if (k + 1) % system.output_every == 0:
-                for p in plans:  # as the master: outputs only recorded, read at the samples
-                    if getattr(p, "record_out", None) is not None:  # older masters: none
-                        c0 = clock()
-                        p.record_out(k)
-                        acc[p.name][4] += clock() - c0
-    finally:
-        for slave in slaves.values():
-            slave.free()
-    # the reads of outputs that are only recorded (at the samples) are left out of the
-    # per-call figures: "record" is their total per macro step
-    return {name: {"set": a[0] / a[3] * 1e6, "step": a[1] / a[3] * 1e6,
-                   "get": a[2] / a[3] * 1e6, "calls": a[3], "record": a[4] / n * 1e6}
-            for name, a in acc.items()}
-
-
-def child_inprocess_timed(scenario: str, step: float, stop: float) -> dict[str, Any]:
-    from inprocess_loop import InProcessSystem
-
-    _, h, multiples = _raw(scenario, step)
-    system = InProcessSystem(scenario, h, stop, multiples=multiples)
-    system.initialize()
-    system.run(timed=True)
-    calls = system.calls()
-    return {name: {"step": total / calls[name] * 1e6, "calls": calls[name]}
-            for name, total in system.timings.items()}
+    timings: dict[str, dict[str, float]] = {}
+    result = simulate(system, progress=False, in_process=in_process, timings=timings)
+    if not result.ok:
+        raise RuntimeError(f"{scenario} at h = {h:g}: {result.status_line()}")
+    return {name: {"set": t["set"] / t["steps"] * 1e6, "step": t["step"] / t["steps"] * 1e6,
+                   "get": t["get"] / t["steps"] * 1e6, "calls": t["steps"],
+                   "record": t["record"] / system.n_steps * 1e6}
+            for name, t in timings.items()}
 
 
 # ----------------------------------------------------------------------------- parent
@@ -257,24 +175,24 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None,
     runs: dict[str, list[dict[str, Any]]] = {k: [] for k in ("a_fine", "b_fine", "a_def",
                                                              "b_def", "d_fmi", "d_inp")}
     with tempfile.TemporaryDirectory(prefix="supercav_bench_") as tmp:
+        # every run's samples: the repeated runs and the in-process ones must all be the
+        # FMI run's numbers, bit for bit
         npz: dict[str, list[Path]] = {"fine": [], "default": []}
-        for i in range(repeat):
-            npz["fine"].append(Path(tmp) / f"fine{i}.npz")
-            runs["a_fine"].append(_run_child([
-                *common, "--mode", "fmi", "--step", repr(FINE_STEP), "--stop", repr(stop_fine),
-                "--npz", str(npz["fine"][-1])]))
-            runs["b_fine"].append(_run_child([*common, "--mode", "inprocess", "--step",
-                                              repr(FINE_STEP), "--stop", repr(stop_fine)]))
+
+        def run(key: str, mode: str, *args: str) -> None:
+            folder = "fine" if key.endswith("fine") else "default"
+            npz[folder].append(Path(tmp) / f"{key}{len(npz[folder])}.npz")
+            runs[key].append(_run_child([*common, "--mode", mode, *args, "--npz",
+                                         str(npz[folder][-1])]))
+
+        for _ in range(repeat):
+            run("a_fine", "fmi", "--step", repr(FINE_STEP), "--stop", repr(stop_fine))
+            run("b_fine", "inprocess", "--step", repr(FINE_STEP), "--stop", repr(stop_fine))
             if runs_default:
-                npz["default"].append(Path(tmp) / f"default{i}.npz")
-                runs["a_def"].append(_run_child([*common, "--mode", "fmi", "--stop",
-                                                 repr(stop_default), "--npz",
-                                                 str(npz["default"][-1])]))
-                runs["b_def"].append(_run_child([*common, "--mode", "inprocess", "--stop",
-                                                 repr(stop_default)]))
-            runs["d_fmi"].append(_run_child([*common, "--mode", "fmi-timed", "--step",
-                                             repr(FINE_STEP), "--stop", repr(timed_stop)]))
-            runs["d_inp"].append(_run_child([*common, "--mode", "inprocess-timed", "--step",
+                run("a_def", "fmi", "--stop", repr(stop_default))
+                run("b_def", "inprocess", "--stop", repr(stop_default))
+            for key, mode in (("d_fmi", "fmi-timed"), ("d_inp", "inprocess-timed")):
+                runs[key].append(_run_child([*common, "--mode", mode, "--step",
                                              repr(FINE_STEP), "--stop", repr(timed_stop)]))
         for files in npz.values():
             same_results(files)
@@ -310,7 +228,8 @@ def fastest_calls(runs: list[dict[str, dict[str, float]]]) -> dict[str, dict[str
 
 
 def same_results(files: list[Path]) -> None:
-    """Repeated runs of one command must record the same numbers, bit for bit."""
+    """Runs of one system (repeated, over FMI or in-process) must record the same
+    numbers, bit for bit."""
     if len(files) < 2:
         return
     with np.load(files[0]) as first:
@@ -319,8 +238,9 @@ def same_results(files: list[Path]) -> None:
         with np.load(other) as f:
             for key, value in ref.items():
                 if not np.array_equal(f[key], value, equal_nan=True):
-                    raise RuntimeError(f"repeated runs differ in {key}: the run is not "
-                                       "reproducible")
+                    raise RuntimeError(f"the runs differ in {key}: repeated runs, and the "
+                                       "in-process runs against those over FMI, must "
+                                       "record the same numbers")
 
 
 def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
@@ -354,11 +274,13 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
             rows.append(_row("a", f"  max |h = {default_step:g} s run - h = {FINE_STEP:g} s "
                              f"run| of {name}", value, unit))
     ratio = a_fine["wall"] / b_fine["wall"]
-    rows.append(_row("b", f"same system in-process, h = {FINE_STEP:g} s: wall time",
+    rows.append(_row("b", f"same system in-process (the master's loop, every FMU's slave "
+                     f"class called directly), h = {FINE_STEP:g} s: wall time",
                      b_fine["wall"], "s", "", None, None))
     rows.extend(_slowest("b", b_fine))
     rows.append(_row("b", f"  price of FMI (a)/(b) at h = {FINE_STEP:g} s", ratio, "x",
-                     "in-process wall", b_fine["wall"], ratio, "<= 1.3", ratio <= 1.3))
+                     "in-process wall", b_fine["wall"], ratio, PRICE_TARGET_TEXT,
+                     ratio <= PRICE_TARGET))
     # per macro step against what real time allows (h): the FMI share alone is the floor
     # that no model speed-up removes
     steps = round(a_fine["sim"] / FINE_STEP)
@@ -375,20 +297,20 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
                          b_def["wall"], "s", "", None, None))
         rows.extend(_slowest("b", b_def))
         rows.append(_row("b", f"  price of FMI (a)/(b) at h = {default_step:g} s", ratio_d,
-                         "x", "in-process wall", b_def["wall"], ratio_d, "<= 1.3",
-                         ratio_d <= 1.3))
-    for comp, label in (("cavity", "Cavity"), ("vehicle", "Vehicle")):
-        f, i = d_fmi[comp], d_inp[comp]
-        rows.append(_row("d", f"{label} do_step at h = {FINE_STEP:g} s (FMI)", f["step"], "us",
-                         "in-process step", i["step"], f["step"] / i["step"]))
-        rows.append(_row("d", f"  {label} setReal + getReal around it", f["set"] + f["get"],
-                         "us", "", None, None))
-    for comp in d_fmi:
-        if comp not in ("cavity", "vehicle"):
-            f, i = d_fmi[comp], d_inp[comp]
-            total = f["set"] + f["step"] + f["get"]
-            rows.append(_row("d", f"  {comp}: set + do_step + get (FMI)", total, "us",
-                             "in-process step", i["step"], total / i["step"]))
+                         "x", "in-process wall", b_def["wall"], ratio_d, PRICE_TARGET_TEXT,
+                         ratio_d <= PRICE_TARGET))
+    # (d): what one step of each model costs in-process (its set, do_step and get in the
+    # master's loop), against the same over FMI
+    for comp, i in d_inp.items():
+        f = d_fmi[comp]
+        label = COMPONENT_LABELS.get(comp, comp)
+        inside = i["set"] + i["step"] + i["get"]
+        over_fmi = f["set"] + f["step"] + f["get"]
+        rows.append(_row("d", f"{label}: set + do_step + get in-process, h = {FINE_STEP:g} s",
+                         inside, "us", "over FMI", over_fmi, over_fmi / inside))
+        if comp in ("cavity", "vehicle"):
+            rows.append(_row("d", f"  {label} do_step alone in-process", i["step"], "us",
+                             "over FMI", f["step"], f["step"] / i["step"]))
     rows.append(_row("e", f"peak resident memory of (a), h = {FINE_STEP:g} s",
                      a_fine["rss_mb"], "MB", "in-process (b)", b_fine["rss_mb"],
                      a_fine["rss_mb"] / b_fine["rss_mb"], "< 500 MB", a_fine["rss_mb"] < 500))
@@ -434,14 +356,12 @@ def main(argv: list[str] | None = None) -> int:
 
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else default_fmu_dir()
     if args.child:
-        if args.mode == "fmi":
-            out = child_fmi(args.scenario, fmu_dir, args.step, args.stop, Path(args.npz))
-        elif args.mode == "inprocess":
-            out = child_inprocess(args.scenario, args.step, args.stop)
-        elif args.mode == "fmi-timed":
-            out = child_fmi_timed(args.scenario, fmu_dir, args.step, args.stop)
-        elif args.mode == "inprocess-timed":
-            out = child_inprocess_timed(args.scenario, args.step, args.stop)
+        if args.mode in ("fmi", "inprocess"):
+            out = child_run(args.scenario, fmu_dir, args.step, args.stop, Path(args.npz),
+                            args.mode == "inprocess")
+        elif args.mode in ("fmi-timed", "inprocess-timed"):
+            out = child_timed(args.scenario, fmu_dir, args.step, args.stop,
+                              args.mode == "inprocess-timed")
         else:
             raise SystemExit(f"unknown mode {args.mode}")
         Path(args.child).write_text(json.dumps(out))

@@ -9,8 +9,9 @@ run, docs/performance.md):
 
 - `loop` (benchmarks/bench_loop.py): (a) the depth scenario over FMI, wall time and
   real-time factor at h = 1e-4 s and at the scenario's step, and the difference of their
-  results; (b) the same system in-process and the price of FMI; (d) what one Cavity and
-  one Vehicle step cost; (e) peak resident memory;
+  results; (b) the same system in-process (the master's loop with every FMU's slave class
+  called directly) and the price of FMI, (a)/(b); (d) what one step of each model costs
+  in-process and over FMI; (e) peak resident memory;
 - `overhead` (benchmarks/bench_overhead.py): (c) the master's cost per FMU per macro step
   against bare FMPy calls on a trivial FMU;
 - `ensemble` (benchmarks/bench_ensemble.py, not run by default: minutes): (f) ensemble

@@ -28,15 +28,16 @@ import sys
 import tempfile
 import threading
 import time as _time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
+from .inprocess import open_python_slave
 from .results import Result, SampleSpool
 from .slave import Slave, begin_initialization, open_slave
 from .system import System, load_system, start_value
@@ -124,20 +125,216 @@ class _Layout:
         self.record_index = np.array([self.slot[r] for r in system.record], dtype=np.intp)
 
 
+class _Calls(NamedTuple):
+    """How the loop reaches one FMU: its handle, its FMI functions (the FMI 2.0 C
+    signatures, `fmi2SetReal(handle, vr, n, values)` ..., returning the status), and how
+    value references and value arrays are handed to them."""
+
+    handle: Any
+    functions: dict[str, Any]
+    refs: Any  # list of value references -> what the functions take
+    values: Any  # numpy array (float64, int32) -> what the functions read or write
+
+
+def _c_refs(vrs: list[int]) -> Any:
+    return (ctypes.c_uint * len(vrs))(*vrs)
+
+
+def _c_values(array: np.ndarray) -> Any:
+    kind = ctypes.c_double if array.dtype == np.float64 else ctypes.c_int
+    return (kind * len(array)).from_buffer(array)
+
+
+def _calls_of(slave: Slave) -> _Calls:
+    fmu = slave.fmu
+    if getattr(fmu, "in_process", False):  # cosim.inprocess: the slave class's own methods
+        return _Calls(fmu.component, fmu.loop_calls(), list, lambda array: array)
+    functions = fmu._functions  # FMPy's ctypes functions, argtypes set; status checked here
+    if slave.fmi3:
+        set_real, do_step, get_real = _fmi3_functions(functions)
+        functions = {"fmi2SetReal": set_real, "fmi2DoStep": do_step, "fmi2GetReal": get_real}
+    return _Calls(fmu.component, functions, _c_refs, _c_values)
+
+
+# The actions of a macro step: each is called as action(k, t, dt) and raises _StepFailure
+# when its FMI call fails. Built once per component, with everything they need bound.
+def _set_action(calls: _Calls, index: int, vrs: list[int], slots: np.ndarray,
+                buf: np.ndarray, conversion: tuple[np.ndarray, np.ndarray | None] | None,
+                then: Any) -> Any:
+    """fmi2SetReal of the connected Real inputs from their slots of the buffer (gathered by
+    one `take`; for a mapped component converted to the FMU's units, value * scale +
+    shift), then `then` (the Integer and Boolean inputs)."""
+    n = len(vrs)
+    if not n:
+        return then
+    handle, set_real, take = calls.handle, calls.functions["fmi2SetReal"], buf.take
+    vr, values = calls.refs(vrs), np.zeros(n)
+    c_values = calls.values(values)
+    if conversion is None and then is None:
+        def set_inputs(k: int, t: float, dt: float) -> None:
+            take(slots, None, values, "clip")
+            status = set_real(handle, vr, n, c_values)
+            if status > 1:
+                raise _StepFailure(index, "fmi2SetReal", status, k)
+        return set_inputs
+    scale, shift = conversion if conversion is not None else (None, None)
+    multiply, add = np.multiply, np.add
+
+    def set_converted(k: int, t: float, dt: float) -> None:
+        take(slots, None, values, "clip")
+        if scale is not None:
+            multiply(values, scale, values)
+            if shift is not None:
+                add(values, shift, values)
+        status = set_real(handle, vr, n, c_values)
+        if status > 1:
+            raise _StepFailure(index, "fmi2SetReal", status, k)
+        if then is not None:
+            then(k, t, dt)
+    return set_converted
+
+
+def _step_action(calls: _Calls, index: int) -> Any:
+    handle, do_step = calls.handle, calls.functions["fmi2DoStep"]
+
+    def step(k: int, t: float, dt: float) -> None:
+        status = do_step(handle, t, dt, 1)
+        if status > 1:
+            raise _StepFailure(index, "fmi2DoStep", status, k)
+    return step
+
+
+def _get_action(calls: _Calls, index: int, vrs: list[int], out: np.ndarray,
+                conversion: tuple[np.ndarray, np.ndarray | None] | None, then: Any) -> Any:
+    """fmi2GetReal of the needed Real outputs straight into their slice `out` of the buffer
+    (for a mapped component then converted to the roles' units, value * gain + offset),
+    then `then` (the Integer and Boolean outputs that feed inputs)."""
+    n = len(vrs)
+    if not n:
+        return then
+    handle, get_real = calls.handle, calls.functions["fmi2GetReal"]
+    vr, c_out = calls.refs(vrs), calls.values(out)
+    if conversion is None and then is None:
+        def get_outputs(k: int, t: float, dt: float) -> None:
+            status = get_real(handle, vr, n, c_out)
+            if status > 1:
+                raise _StepFailure(index, "fmi2GetReal", status, k)
+        return get_outputs
+    gains, offsets = conversion if conversion is not None else (None, None)
+    multiply, add = np.multiply, np.add
+
+    def get_converted(k: int, t: float, dt: float) -> None:
+        status = get_real(handle, vr, n, c_out)
+        if status > 1:
+            raise _StepFailure(index, "fmi2GetReal", status, k)
+        if gains is not None:
+            multiply(out, gains, out)
+            if offsets is not None:
+                add(out, offsets, out)
+        if then is not None:
+            then(k, t, dt)
+    return get_converted
+
+
+def _typed_set_action(calls: _Calls, index: int, typed_in: dict[str, list[tuple[int, int]]],
+                      buf: np.ndarray) -> Any:
+    """fmi2SetInteger / fmi2SetBoolean of the connected inputs of those types (a Boolean is
+    a buffer value other than 0, an Integer the nearest whole number)."""
+    groups = []
+    for kind in ("Integer", "Boolean"):
+        pairs = typed_in[kind]
+        if not pairs:
+            continue
+        n = len(pairs)
+        arr = np.zeros(n, dtype=np.int32)
+        groups.append((calls.functions[f"fmi2Set{kind}"], f"fmi2Set{kind}", kind == "Boolean",
+                       calls.refs([vr for vr, _ in pairs]), n,
+                       np.array([s for _, s in pairs], dtype=np.intp), np.zeros(n), arr,
+                       calls.values(arr)))
+    if not groups:
+        return None
+    handle, take = calls.handle, buf.take
+
+    def set_typed(k: int, t: float, dt: float) -> None:
+        for fn, fname, boolean, vr, n, src, tmp, arr, arr_c in groups:
+            take(src, None, tmp, "clip")
+            if boolean:
+                arr[:] = tmp != 0.0
+            else:
+                arr[:] = np.rint(tmp)
+            status = fn(handle, vr, n, arr_c)
+            if status > 1:
+                raise _StepFailure(index, fname, status, k)
+    return set_typed
+
+
+def _typed_get_action(calls: _Calls, index: int, names: list[str], variables: dict[str, Any],
+                      comp: str, layout: _Layout, buf: np.ndarray) -> Any:
+    """fmi2GetInteger / fmi2GetBoolean of the named outputs into their slots."""
+    groups = []
+    for kind in ("Integer", "Boolean"):
+        chosen = [n for n in names if (variables[n].type == "Enumeration" and kind ==
+                                       "Integer") or variables[n].type == kind]
+        if not chosen:
+            continue
+        n = len(chosen)
+        arr = np.zeros(n, dtype=np.int32)
+        slots = np.array([layout.slot[f"{comp}.{x}"] for x in chosen], dtype=np.intp)
+        groups.append((calls.functions[f"fmi2Get{kind}"], f"fmi2Get{kind}",
+                       calls.refs([variables[x].valueReference for x in chosen]), n, arr,
+                       calls.values(arr), slots))
+    if not groups:
+        return None
+    handle = calls.handle
+
+    def get_typed(k: int, t: float, dt: float) -> None:
+        for fn, fname, vr, n, arr, arr_c, slots in groups:
+            status = fn(handle, vr, n, arr_c)
+            if status > 1:
+                raise _StepFailure(index, fname, status, k)
+            buf[slots] = arr
+    return get_typed
+
+
+def _input_conversion(maps: Any) -> tuple[np.ndarray, np.ndarray | None] | None:
+    """A mapped component's role values -> FMU values: (value - offset) / gain."""
+    if maps is None:
+        return None
+    gains, offsets = (np.array(x) for x in maps)
+    shift = -offsets / gains
+    return 1.0 / gains, (shift if shift.any() else None)
+
+
+def _output_conversion(maps: Any) -> tuple[np.ndarray, np.ndarray | None] | None:
+    """A mapped component's FMU values -> role values: value * gain + offset."""
+    if maps is None:
+        return None
+    gains, offsets = (np.array(x) for x in maps)
+    return gains, (offsets if offsets.any() else None)
+
+
 class _Plan:
-    """Everything the loop needs for one component, in a tuple the loop unpacks."""
+    """One component's part of the macro step, made once.
+
+    Three actions, each called as `action(k, t, dt)` (None when there is nothing to do):
+    `set_inputs` sets the connected inputs from the buffer, `step` steps the FMU over
+    [t, t + dt], `get_outputs` reads the outputs that feed inputs or are recorded into the
+    buffer; `record_out` reads the Integer and Boolean outputs that are only recorded,
+    when a sample is taken (an output holds between the FMU's steps). A mapped component's
+    conversions (cosim.mapping) are part of its own set and get.
+    """
+
+    ACTIONS = ("set_inputs", "step", "get_outputs")
 
     def __init__(self, index: int, name: str, slave: Slave, system: System, layout: _Layout,
                  buf: np.ndarray) -> None:
         comp = system.components[name]
-        fmu = slave.fmu
-        f = fmu._functions  # FMPy's ctypes functions, argtypes set; status checked here
         self.name = name
         self.index = index
-        self.handle = fmu.component
         self.every = comp.step_multiple
         self.dt = comp.step_multiple * system.step
         self.slave = slave
+        calls = _calls_of(slave)
         variables = comp.variables
 
         typed_in: dict[str, list[tuple[int, int]]] = {"Real": [], "Integer": [], "Boolean": []}
@@ -151,167 +348,83 @@ class _Plan:
             kind = "Integer" if v.type == "Enumeration" else v.type
             typed_in[kind].append((v.valueReference, layout.slot[driver[1]]))
             names_in[kind].append(v.name)
-        real_in = typed_in["Real"]
-        real_in_names = names_in["Real"]
-        self.n_in = len(real_in)
-        self.in_vr = (ctypes.c_uint * self.n_in)(*[vr for vr, _ in real_in])
-        self.in_np = np.zeros(self.n_in)
-        self.in_c = ((ctypes.c_double * self.n_in).from_buffer(self.in_np)
-                     if self.n_in else None)
-        self.src = np.array([slot for _, slot in real_in], dtype=np.intp)
-
         outs = layout.outputs[name]
         real_out = [n for n in outs if variables[n].type == "Real"]
-        self.n_out = len(real_out)
-        self.out_vr = (ctypes.c_uint * self.n_out)(
-            *[variables[n].valueReference for n in real_out])
-        lo = layout.slot[f"{name}.{real_out[0]}"] if real_out else 0
-        self.out_c = ((ctypes.c_double * self.n_out).from_buffer(buf, lo * 8)
-                      if self.n_out else None)
-
+        other_out = [n for n in outs if variables[n].type != "Real"]
         if slave.fmi3:
-            self.set_real, self.do_step, self.get_real = _fmi3_functions(f)
             others = [n for kind in ("Integer", "Boolean") for n in names_in[kind]]
-            others += [n for n in outs if variables[n].type != "Real"]
-            if others:
+            if others + other_out:
                 raise ValueError(f"{name} ({slave.path.name}, FMI 3.0): only Float64 "
                                  f"variables can be connected or recorded, not "
-                                 f"{', '.join(others)}")
-        else:
-            self.set_real, self.do_step, self.get_real = (
-                f["fmi2SetReal"], f["fmi2DoStep"], f["fmi2GetReal"])
-        self.extra_in = self._extra_in(typed_in, f, buf, index)
-        # Integer and Boolean outputs: those that feed an input are read at every step, those
-        # only recorded when a sample is taken (an output holds between the FMU's steps)
-        sources = {c.source for c in system.connections}
-        other_out = [n for n in outs if variables[n].type != "Real"]
-        self.extra_out = self._extra_out([n for n in other_out if f"{name}.{n}" in sources],
-                                         variables, name, layout, f, buf, index)
-        self.record_out = self._extra_out(
-            [n for n in other_out if f"{name}.{n}" not in sources], variables, name, layout,
-            f, buf, index)
-        # a mapped component's conversions (cosim.mapping): only its own set and get pay
-        # for them, through the extra_in / extra_out hooks; the loop is unchanged
-        self.loop_n_in, self.loop_n_out = self.n_in, self.n_out
+                                 f"{', '.join(others + other_out)}")
+        in_maps = out_maps = None
         if comp.map is not None:
-            self._convert(comp.map.arrays(real_in_names), comp.map.arrays(real_out), buf, lo)
+            in_maps, out_maps = comp.map.arrays(names_in["Real"]), comp.map.arrays(real_out)
 
-    def _convert(self, in_maps: Any, out_maps: Any, buf: np.ndarray, lo: int) -> None:
-        handle, index = self.handle, self.index
-        if in_maps is not None and self.n_in:
-            gains, offsets = (np.array(x) for x in in_maps)
-            # FMU value = (role value - offset) / gain
-            scale, shift = 1.0 / gains, -offsets / gains
-            take, src, in_np, in_c = buf.take, self.src, self.in_np, self.in_c
-            set_real, in_vr, n_in, extra = self.set_real, self.in_vr, self.n_in, self.extra_in
-            multiply, add, shifted = np.multiply, np.add, bool(shift.any())
-
-            def extra_in(k: int) -> None:
-                take(src, None, in_np, "clip")
-                multiply(in_np, scale, in_np)
-                if shifted:
-                    add(in_np, shift, in_np)
-                status = set_real(handle, in_vr, n_in, in_c)
-                if status > 1:
-                    raise _StepFailure(index, "fmi2SetReal", status, k)
-                if extra is not None:
-                    extra(k)
-            self.extra_in, self.loop_n_in = extra_in, 0
-        if out_maps is not None and self.n_out:
-            gains, offsets = (np.array(x) for x in out_maps)
-            view = buf[lo:lo + self.n_out]
-            get_real, out_vr, n_out, out_c = self.get_real, self.out_vr, self.n_out, self.out_c
-            extra_o = self.extra_out
-            multiply, add, shifted = np.multiply, np.add, bool(offsets.any())
-
-            def extra_out(k: int) -> None:
-                status = get_real(handle, out_vr, n_out, out_c)
-                if status > 1:
-                    raise _StepFailure(index, "fmi2GetReal", status, k)
-                multiply(view, gains, view)
-                if shifted:
-                    add(view, offsets, view)
-                if extra_o is not None:
-                    extra_o(k)
-            self.extra_out, self.loop_n_out = extra_out, 0
-
-    def _extra_in(self, typed_in: dict[str, list[tuple[int, int]]], f: dict[str, Any],
-                  buf: np.ndarray, index: int) -> Any:
-        groups = []
-        for kind in ("Integer", "Boolean"):
-            pairs = typed_in[kind]
-            if not pairs:
-                continue
-            n = len(pairs)
-            arr = np.zeros(n, dtype=np.int32)
-            groups.append((f[f"fmi2Set{kind}"], f"fmi2Set{kind}", kind == "Boolean",
-                           (ctypes.c_uint * n)(*[vr for vr, _ in pairs]), n,
-                           np.array([s for _, s in pairs], dtype=np.intp), np.zeros(n), arr,
-                           (ctypes.c_int * n).from_buffer(arr)))
-        if not groups:
-            return None
-        handle, take = self.handle, buf.take
-
-        def extra_in(k: int) -> None:
-            for fn, fname, boolean, vr, n, src, tmp, arr, arr_c in groups:
-                take(src, None, tmp, "clip")
-                if boolean:
-                    arr[:] = tmp != 0.0
-                else:
-                    arr[:] = np.rint(tmp)
-                status = fn(handle, vr, n, arr_c)
-                if status > 1:
-                    raise _StepFailure(index, fname, status, k)
-        return extra_in
-
-    def _extra_out(self, names: list[str], variables: dict[str, Any], comp: str,
-                   layout: _Layout, f: dict[str, Any], buf: np.ndarray, index: int) -> Any:
-        groups = []
-        for kind in ("Integer", "Boolean"):
-            chosen = [n for n in names if (variables[n].type == "Enumeration" and kind ==
-                                           "Integer") or variables[n].type == kind]
-            if not chosen:
-                continue
-            n = len(chosen)
-            arr = np.zeros(n, dtype=np.int32)
-            slots = np.array([layout.slot[f"{comp}.{x}"] for x in chosen], dtype=np.intp)
-            groups.append((f[f"fmi2Get{kind}"], f"fmi2Get{kind}",
-                           (ctypes.c_uint * n)(*[variables[x].valueReference for x in chosen]),
-                           n, arr, (ctypes.c_int * n).from_buffer(arr), slots))
-        if not groups:
-            return None
-        handle = self.handle
-
-        def extra_out(k: int) -> None:
-            for fn, fname, vr, n, arr, arr_c, slots in groups:
-                status = fn(handle, vr, n, arr_c)
-                if status > 1:
-                    raise _StepFailure(index, fname, status, k)
-                buf[slots] = arr
-        return extra_out
-
-    def row(self) -> tuple:
-        return (self.index, self.every, self.dt, self.handle, self.set_real, self.do_step,
-                self.get_real, self.src, self.in_np, self.in_vr, self.loop_n_in, self.in_c,
-                self.out_vr, self.loop_n_out, self.out_c, self.extra_in, self.extra_out)
+        real_in = typed_in["Real"]
+        self.set_inputs = _set_action(
+            calls, index, [vr for vr, _ in real_in],
+            np.array([slot for _, slot in real_in], dtype=np.intp), buf,
+            _input_conversion(in_maps), _typed_set_action(calls, index, typed_in, buf))
+        self.step = _step_action(calls, index)
+        # the Real outputs are one contiguous slice of the buffer (_Layout puts them first)
+        lo = layout.slot[f"{name}.{real_out[0]}"] if real_out else 0
+        sources = {c.source for c in system.connections}
+        fed = [n for n in other_out if f"{name}.{n}" in sources]
+        self.get_outputs = _get_action(
+            calls, index, [variables[n].valueReference for n in real_out],
+            buf[lo:lo + len(real_out)], _output_conversion(out_maps),
+            _typed_get_action(calls, index, fed, variables, name, layout, buf))
+        self.record_out = _typed_get_action(
+            calls, index, [n for n in other_out if n not in fed], variables, name, layout,
+            buf)
 
     def read_outputs(self, k: int) -> None:
-        if self.loop_n_out:
-            status = self.get_real(self.handle, self.out_vr, self.n_out, self.out_c)
-            if status > 1:
-                raise _StepFailure(self.index, "fmi2GetReal", status, k)
-        if self.extra_out is not None:
-            self.extra_out(k)
-        if self.record_out is not None:
-            self.record_out(k)
+        for action in (self.get_outputs, self.record_out):
+            if action is not None:
+                action(k, 0.0, 0.0)
 
 
-# ---------------------------------------------------------------------------- loops
-def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
-                       start: float, h: float, sig_lo: int, sig_hi: int,
-                       sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
-                       rec_every: int, row: int, rec_reads: list[Any] | None = None,
-                       stop: list[int] | None = None) -> int:
+# ---------------------------------------------------------------------------- the loop
+def _schedule(plans: list[_Plan], algorithm: str,
+              timers: dict[str, list[float]] | None = None) -> list[tuple[int, float, Any]]:
+    """The macro step as a list of (step multiple, step size, action), in calling order.
+
+    Gauss-Seidel: per component in the declared order, set its inputs, step it, get its
+    outputs, so that each reads the newest outputs of those before it. Jacobi: every
+    input from the previous macro step's outputs: all the sets, then all the steps, then
+    all the gets. With `timers`, every action is wrapped in a clock (see `simulate`)."""
+    entries = [(plan, j, getattr(plan, what)) for plan in plans
+               for j, what in enumerate(_Plan.ACTIONS)]
+    if algorithm == "jacobi":
+        entries = [e for j in range(len(_Plan.ACTIONS)) for e in entries if e[1] == j]
+    return [(plan.every, plan.dt, action if timers is None
+             else _timed(action, timers.setdefault(plan.name, [0.0] * 8), j))
+            for plan, j, action in entries if action is not None]
+
+
+def _timed(action: Any, totals: list[float], j: int) -> Any:
+    """`action` with its wall time added to totals[j] and its calls counted in totals[j+4]."""
+    clock = _time.perf_counter
+
+    def timed(k: int, t: float, dt: float) -> None:
+        start = clock()
+        try:
+            action(k, t, dt)
+        finally:
+            totals[j] += clock() - start
+            totals[j + 4] += 1
+    return timed
+
+
+def _loop(schedule: list[tuple[int, float, Any]], buf: np.ndarray, k0: int, k1: int, n: int,
+          start: float, h: float, sig_lo: int, sig_hi: int, sig_block: np.ndarray | None,
+          rec: np.ndarray, rec_index: np.ndarray, rec_every: int, row: int,
+          rec_reads: list[Any] | None = None, stop: list[int] | None = None) -> int:
+    """Macro steps k0 .. k1-1 (of n): the schedule's actions at t = start + k h, a
+    component with step multiple m at every m-th step over m h (the last one cut at the
+    stop time); then the signals' values for the next step and, every rec_every steps, a
+    sample into rec[row]. Returns the next row."""
     take = buf.take
     reads = rec_reads or ()
     stop = stop or [0]
@@ -321,97 +434,18 @@ def _loop_gauss_seidel(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: 
             if stop[0]:
                 raise _Interrupted(k)
             t = start + k * h
-            for (ci, every, dt, handle, set_real, do_step, get_real, src, in_np, in_vr,
-                 n_in, in_c, out_vr, n_out, out_c, extra_in, extra_out) in rows:
+            for every, dt, action in schedule:
                 if every != 1:
                     if k % every:
                         continue
                     if k + every > n:
                         dt = (n - k) * h
-                if n_in:
-                    take(src, None, in_np, "clip")
-                    status = set_real(handle, in_vr, n_in, in_c)
-                    if status > 1:
-                        raise _StepFailure(ci, "fmi2SetReal", status, k)
-                if extra_in is not None:
-                    extra_in(k)
-                status = do_step(handle, t, dt, 1)
-                if status > 1:
-                    raise _StepFailure(ci, "fmi2DoStep", status, k)
-                if n_out:
-                    status = get_real(handle, out_vr, n_out, out_c)
-                    if status > 1:
-                        raise _StepFailure(ci, "fmi2GetReal", status, k)
-                if extra_out is not None:
-                    extra_out(k)
+                action(k, t, dt)
             if sig_block is not None:
                 buf[sig_lo:sig_hi] = sig_block[k - k0]
             if (k + 1) % rec_every == 0:
                 for read in reads:
-                    read(k)
-                take(rec_index, None, rec[row], "clip")
-                row += 1
-    except (_StepFailure, _Interrupted) as failure:
-        failure.row = row
-        raise
-    except KeyboardInterrupt:
-        interrupted = _Interrupted(k)
-        interrupted.row = row
-        raise interrupted from None
-    return row
-
-
-def _loop_jacobi(rows: list[tuple], buf: np.ndarray, k0: int, k1: int, n: int,
-                 start: float, h: float, sig_lo: int, sig_hi: int,
-                 sig_block: np.ndarray | None, rec: np.ndarray, rec_index: np.ndarray,
-                 rec_every: int, row: int, rec_reads: list[Any] | None = None,
-                 stop: list[int] | None = None) -> int:
-    take = buf.take
-    reads = rec_reads or ()
-    stop = stop or [0]
-    k = k0
-    try:
-        for k in range(k0, k1):
-            if stop[0]:
-                raise _Interrupted(k)
-            t = start + k * h
-            # every input from the previous macro step's outputs: set all before any get
-            for (ci, every, _dt, handle, set_real, _ds, _gr, src, in_np, in_vr, n_in, in_c,
-                 _ov, _no, _oc, extra_in, _xo) in rows:
-                if every != 1 and k % every:
-                    continue
-                if n_in:
-                    take(src, None, in_np, "clip")
-                    status = set_real(handle, in_vr, n_in, in_c)
-                    if status > 1:
-                        raise _StepFailure(ci, "fmi2SetReal", status, k)
-                if extra_in is not None:
-                    extra_in(k)
-            for (ci, every, dt, handle, _sr, do_step, _gr, _s, _i, _v, _n, _c, _ov, _no, _oc,
-                 _xi, _xo) in rows:
-                if every != 1:
-                    if k % every:
-                        continue
-                    if k + every > n:
-                        dt = (n - k) * h
-                status = do_step(handle, t, dt, 1)
-                if status > 1:
-                    raise _StepFailure(ci, "fmi2DoStep", status, k)
-            for (ci, every, _dt, handle, _sr, _ds, get_real, _s, _i, _v, _n, _c, out_vr,
-                 n_out, out_c, _xi, extra_out) in rows:
-                if every != 1 and k % every:
-                    continue
-                if n_out:
-                    status = get_real(handle, out_vr, n_out, out_c)
-                    if status > 1:
-                        raise _StepFailure(ci, "fmi2GetReal", status, k)
-                if extra_out is not None:
-                    extra_out(k)
-            if sig_block is not None:
-                buf[sig_lo:sig_hi] = sig_block[k - k0]
-            if (k + 1) % rec_every == 0:
-                for read in reads:
-                    read(k)
+                    read(k, t, h)
                 take(rec_index, None, rec[row], "clip")
                 row += 1
     except (_StepFailure, _Interrupted) as failure:
@@ -487,6 +521,8 @@ def _format_time(t: float) -> str:
 
 def simulate(system: System | str | Path, *, progress: bool | None = None,
              spool_dir: str | Path | None = None, instances: Any = None,
+             in_process: bool | Iterable[str] = False,
+             timings: dict[str, dict[str, float]] | None = None,
              **load_kwargs: Any) -> Result:
     """Run a system (or load one first with `load_system(system, **load_kwargs)`).
 
@@ -504,19 +540,44 @@ def simulate(system: System | str | Path, *, progress: bool | None = None,
     `release(name, slave, reusable)`, which takes each one back at the end instead of its
     being freed (`reusable` is False after a failure). An ensemble keeps its FMUs loaded
     between runs this way (cosim/ensemble/pool.py).
+
+    `in_process` runs components in this process instead of over FMI: True for every
+    component, or the names of some. Such a component is its FMU's own pythonfmu slave
+    class instantiated directly (cosim.inprocess), called by the same loop through the
+    same set / step / get, with the same guards (the slave's) and the same recording: the
+    same numbers as over FMI, without the FMI calls' cost. Only pythonfmu FMUs (the
+    project's) can run so.
+
+    `timings`, a dict, is filled with each component's wall time in its calls:
+    `timings[name] = {"set": s, "step": s, "get": s, "record": s, "steps": n}`: seconds
+    in total over the run in its sets, steps, gets and the reads of outputs that are only
+    recorded (at the samples), and the steps it took. The clock around every call makes
+    the run a little slower.
     """
+    if instances is not None and in_process:
+        raise TypeError("in_process and instances cannot be combined: the instances "
+                        "come from `instances`")
     if not isinstance(system, System):
         system = load_system(system, **load_kwargs)
     elif load_kwargs:
         raise TypeError("load options apply to a system file, not to a loaded System")
     if progress is None:
         progress = sys.stderr.isatty()
+    if in_process is True:
+        local = set(system.order)
+    else:
+        local = set(in_process or ())
+        unknown = sorted(local - set(system.order))
+        if unknown:
+            raise ValueError(f"in_process names {', '.join(unknown)}, not components of "
+                             f"{system.name} ({', '.join(system.order)})")
     with stop_on_signals() as stop:
-        return _simulate(system, progress, spool_dir, stop, instances)
+        return _simulate(system, progress, spool_dir, stop, instances, local, timings)
 
 
 def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
-              stop: list[int], instances: Any = None) -> Result:
+              stop: list[int], instances: Any = None, in_process: set[str] | None = None,
+              timings: dict[str, dict[str, float]] | None = None) -> Result:
     n, h, start = system.n_steps, system.step, system.start_time
     rec_every = system.output_every
     layout = _Layout(system)
@@ -535,6 +596,7 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
     failure: _Failure | None = None
     slaves: dict[str, Slave] = {}
     plans: list[_Plan] = []
+    timers: dict[str, list[float]] | None = None  # with `timings`: per component, _timed's
     clock = _time.perf_counter()
     k_reached = 0
     work = Path(tempfile.mkdtemp(prefix="supercav-run-"))
@@ -549,7 +611,8 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
                     continue
                 unzip = work / name
                 extract(str(fmu_path), unzipdir=str(unzip))
-                slaves[name] = open_slave(fmu_path, instance_name=name, unzip_dir=unzip)
+                opener = open_python_slave if name in (in_process or ()) else open_slave
+                slaves[name] = opener(fmu_path, instance_name=name, unzip_dir=unzip)
             except Exception as err:  # FMPy raises plain exceptions for a bad binary
                 failure = _Failure(f"error at t={_format_time(start)}", name,
                                    f"could not instantiate {fmu_path.name}: {err}")
@@ -564,9 +627,11 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
             rec_index = layout.record_index
             buf.take(rec_index, None, rec[0], "clip")
             row = 1
-            rows = [p.row() for p in plans]
-            rec_reads = [p.record_out for p in plans if p.record_out is not None]
-            loop = _loop_jacobi if system.algorithm == "jacobi" else _loop_gauss_seidel
+            timers = None if timings is None else {}
+            schedule = _schedule(plans, system.algorithm, timers)
+            rec_reads = [p.record_out if timers is None else
+                         _timed(p.record_out, timers.setdefault(p.name, [0.0] * 8), 3)
+                         for p in plans if p.record_out is not None]
             bar = _progress_bar(progress, n, system.name)
             try:
                 for k0 in range(0, n, _CHUNK):
@@ -575,8 +640,9 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
                     if layout.varying:
                         times = start + np.arange(k0 + 1, k1 + 1) * h
                         block = np.column_stack([s.evaluate(times) for s in layout.varying])
-                    row = loop(rows, buf, k0, k1, n, start, h, layout.sig_lo, layout.sig_hi,
-                               block, rec, rec_index, rec_every, row, rec_reads, stop)
+                    row = _loop(schedule, buf, k0, k1, n, start, h, layout.sig_lo,
+                                layout.sig_hi, block, rec, rec_index, rec_every, row,
+                                rec_reads, stop)
                     spool.flush(row)
                     row = 0
                     k_reached = k1
@@ -611,6 +677,10 @@ def _simulate(system: System, progress: bool, spool_dir: str | Path | None,
                 pass
         shutil.rmtree(work, ignore_errors=True)
     wall = _time.perf_counter() - clock
+    if timings is not None:
+        for name, totals in (timers or {}).items():
+            timings[name] = {"set": totals[0], "step": totals[1], "get": totals[2],
+                             "record": totals[3], "steps": int(totals[5])}
     spool.flush(row)
     times, values = spool.finish(system.record)
     units = {name: system.unit_of(name) for name in system.record}

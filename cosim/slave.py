@@ -174,10 +174,10 @@ def _binary_path(unzip: Path, md: ModelDescription) -> Path:
             / (md.coSimulation.modelIdentifier + sharedLibraryExtension))
 
 
-def open_slave(path: str | Path, instance_name: str | None = None,
-               unzip_dir: str | Path | None = None, logging_on: bool = True) -> Slave:
-    """Extract and instantiate an FMI 2.0 or 3.0 co-simulation FMU; the caller sets it
-    up (`begin_initialization`)."""
+def read_and_extract(path: str | Path, unzip_dir: str | Path | None
+                     ) -> tuple[Path, ModelDescription, Path, bool]:
+    """A co-simulation FMU's path, description and unzipped folder (extracted unless
+    `unzip_dir` holds it already), and whether that folder is the caller's to remove."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no FMU at {path}")
@@ -186,6 +186,14 @@ def open_slave(path: str | Path, instance_name: str | None = None,
         raise ValueError(f"{path.name} is not a co-simulation FMU")
     owns = unzip_dir is None
     unzip = Path(unzip_dir) if unzip_dir else Path(extract(str(path)))
+    return path, md, unzip, owns
+
+
+def open_slave(path: str | Path, instance_name: str | None = None,
+               unzip_dir: str | Path | None = None, logging_on: bool = True) -> Slave:
+    """Extract and instantiate an FMI 2.0 or 3.0 co-simulation FMU; the caller sets it
+    up (`begin_initialization`)."""
+    path, md, unzip, owns = read_and_extract(path, unzip_dir)
     library = _binary_path(unzip, md)
     try:
         if not library.is_file():

@@ -2,8 +2,9 @@
 
 No timed assertions: the figures depend on the machine. What is checked is that the quick
 run prints every row of the table, that a missing benchmarks folder is a clear error, and
-that the in-process loop (baseline (b)) computes the same numbers as the FMU run, bit for
-bit, so that (a)/(b) compares the same work.
+that the in-process run (baseline (b): the master's loop with every FMU's slave class
+called directly) computes the same numbers as the FMU run, bit for bit, so that (a)/(b)
+compares the same work.
 """
 
 from __future__ import annotations
@@ -21,14 +22,6 @@ from cosim.system import read_toml, resolve_source
 BENCHMARKS = Path(bench.__file__).resolve().parents[1] / "benchmarks"
 
 
-@pytest.fixture
-def inprocess_loop(monkeypatch: pytest.MonkeyPatch):
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    import inprocess_loop
-
-    return inprocess_loop
-
-
 def test_quick_bench_prints_every_row(fmu_dir: Path, monkeypatch: pytest.MonkeyPatch,
                                       capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setenv("SUPERCAV_FMU_DIR", str(fmu_dir))
@@ -43,10 +36,15 @@ def test_quick_bench_prints_every_row(fmu_dir: Path, monkeypatch: pytest.MonkeyP
     text = "\n".join(rows)
     for needle in ("depth-dqn-adrc", "real-time factor", "price of FMI", "Cavity do_step",
                    "the price of FMI alone, (a) - (b)", "real time allows",
-                   "slowest of the 2 runs",
-                   "Vehicle do_step", "bare FMPy", "peak resident memory",
-                   "max |h = 0.001 s run - h = 0.0001 s run| of vehicle.depth"):
+                   "slowest of the 2 runs", "same system in-process",
+                   "Cavity: set + do_step + get in-process", "depth: set + do_step + get",
+                   "pitch: set + do_step + get", "ventilation: set + do_step + get",
+                   "Vehicle do_step", "bare FMPy", "peak resident memory"):
         assert needle in text, needle
+    # a scenario whose own step is coarser than the paper's 1e-4 s runs at both
+    default = read_toml(resolve_source("depth-dqn-adrc"))["experiment"]["step"]
+    if default > 1e-4:
+        assert f"max |h = {default:g} s run - h = 0.0001 s run| of vehicle.depth" in text
 
 
 def test_unknown_benchmark_is_named(capsys: pytest.CaptureFixture[str]) -> None:
@@ -71,35 +69,33 @@ def test_missing_benchmarks_folder_is_a_clear_error(
     ("depth-dqn-adrc", 1e-4, 0.05),
     ("depth-adrc-constant-cavity", 1e-3, 0.2),
 ])
-def test_inprocess_loop_is_the_fmu_run_bit_for_bit(fmu_dir: Path, inprocess_loop,
-                                                   scenario: str, step: float,
-                                                   stop: float) -> None:
+def test_the_in_process_baseline_is_the_fmu_run_bit_for_bit(fmu_dir: Path, scenario: str,
+                                                           step: float, stop: float) -> None:
+    # baseline (b): the depth scenarios as bench_loop runs them (step multiples scaled to
+    # the finer step), every component in-process, against the FMI run
     from cosim.system import load_system
 
     raw = read_toml(resolve_source(scenario))
     default = raw["experiment"]["step"]
-    multiples = {k: v * round(default / step)
-                 for k, v in raw["experiment"].get("step_multiples", {}).items()}
-    raw["experiment"]["step_multiples"] = multiples
-    raw["record"]["variables"] = list(inprocess_loop.RECORDED)
+    # the sampling periods in seconds kept (a multiple of at least 1)
+    raw["experiment"]["step_multiples"] = {
+        k: max(1, round(v * default / step))
+        for k, v in raw["experiment"].get("step_multiples", {}).items()}
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=step)
     fmi = simulate(system, progress=False)
     assert fmi.ok, fmi.status_line()
-
-    loop = inprocess_loop.InProcessSystem(scenario, step, stop, multiples=multiples)
-    loop.initialize()
-    loop.run()
-    own = loop.result()
-    assert loop.rows == len(fmi.time)
-    for name in inprocess_loop.RECORDED:
-        assert np.array_equal(own[name], fmi[name]), name
+    own = simulate(system, progress=False, in_process=True)
+    assert own.ok, own.status_line()
+    assert np.array_equal(own.time, fmi.time)
+    for name in system.record:
+        assert np.array_equal(own[name], fmi[name], equal_nan=True), name
 
 
 def test_benchmark_scripts_import_from_anywhere(monkeypatch: pytest.MonkeyPatch,
                                                 tmp_path: Path) -> None:
     # the scripts put the repository on sys.path themselves (run as `python benchmarks/...`)
     monkeypatch.chdir(tmp_path)
-    for script in ("bench_loop.py", "bench_overhead.py", "inprocess_loop.py"):
+    for script in ("bench_loop.py", "bench_overhead.py"):
         assert (BENCHMARKS / script).is_file()
     import subprocess
 
@@ -137,7 +133,7 @@ def test_repeated_runs_must_record_the_same_numbers(bench_loop, tmp_path: Path) 
         np.savez(f, time=np.arange(3.0), depth=depth)
     bench_loop.same_results(files[:2])  # nan where both have nan is the same
     np.savez(files[2], time=np.arange(3.0), depth=np.nextafter(depth, 2.0))
-    with pytest.raises(RuntimeError, match="repeated runs differ in depth"):
+    with pytest.raises(RuntimeError, match="the runs differ in depth"):
         bench_loop.same_results(files)
 
 

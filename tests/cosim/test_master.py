@@ -87,10 +87,12 @@ method = "{method}"
 """
 
 
+@pytest.mark.parametrize("in_process", [False, True])
 @pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
-def test_step_multiple_steps_every_m_macro_steps_over_m_h(tmp_path, fmu_dir, method):
+def test_step_multiple_steps_every_m_macro_steps_over_m_h(tmp_path, fmu_dir, method,
+                                                         in_process):
     path = write_system(tmp_path, MULTIRATE.format(method=method))
-    r = simulate(load_system(path, fmu_dir=fmu_dir))
+    r = simulate(load_system(path, fmu_dir=fmu_dir), in_process=in_process)
     assert r.ok
     k = np.arange(11)
     # the slow integrator steps at k = 0, 4, 8 over 4 h (the last cut to 2 h at the stop
@@ -240,7 +242,8 @@ def test_two_instances_of_one_fmu(tmp_path, fmu_dir):
     np.testing.assert_allclose(r["b.y"], 15.0)
 
 
-def test_integer_and_boolean_inputs_and_outputs(tmp_path, logic_fmu):
+@pytest.mark.parametrize("in_process", [False, True])
+def test_integer_and_boolean_inputs_and_outputs(tmp_path, logic_fmu, in_process):
     path = write_system(tmp_path, f"""
         [components.first]
         fmu = "{logic_fmu}"
@@ -279,7 +282,7 @@ def test_integer_and_boolean_inputs_and_outputs(tmp_path, logic_fmu):
         variables = ["first.doubled", "first.negated", "first.y", "second.doubled",
                      "second.negated", "second.y"]
         """)
-    r = simulate(load_system(path))
+    r = simulate(load_system(path), in_process=in_process)
     assert r.ok, r.message
     # at t_k the FMU has stepped with the inputs of t_(k-1)
     np.testing.assert_array_equal(r["first.doubled"][1:], [6, 6, 14, 14, 14])
@@ -396,3 +399,110 @@ def test_a_sigterm_still_ends_a_library_process_once_the_fmus_are_freed(chain, f
                        env=env, timeout=120, cwd=Path(__file__).resolve().parents[2])
     assert p.returncode == -signal.SIGTERM and "not reached" not in p.stdout
     assert [x.name for x in tmp_path.iterdir()] == ["system.toml"]  # no FMU folder, no spool
+
+
+# ------------------------------------------------------------------ in-process components
+def _same_records(a, b, names) -> None:
+    assert np.array_equal(a.time, b.time)
+    for name in names:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
+def test_in_process_is_the_fmi_run_bit_for_bit(chain, fmu_dir, method):
+    system = load_system(chain(method), fmu_dir=fmu_dir)
+    fmi = simulate(system)
+    for local in (True, ["gain"], ["source", "integ"]):
+        own = simulate(system, in_process=local)
+        assert own.ok and own.status == "ok", own.message
+        _same_records(fmi, own, system.record)
+
+
+@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
+def test_in_process_failures_are_those_over_fmi(tmp_path, fmu_dir, method):
+    # the slave's own guard (an input out of its range) stops the run, as over FMI
+    system = load_system(write_system(tmp_path, FAILING.format(method=method)),
+                         fmu_dir=fmu_dir)
+    fmi, own = simulate(system), simulate(system, in_process=True)
+    assert own.status == fmi.status == "discard at t=0.05"
+    assert own.failed_component == fmi.failed_component == "gain"
+    assert own.message == fmi.message
+    _same_records(fmi, own, system.record)
+
+
+def test_in_process_initialisation_failure_is_reported(tmp_path, fmu_dir):
+    path = write_system(tmp_path, """
+        [components.source]
+        fmu = "TestSource.fmu"
+        parameters = { frequency = -1.0 }
+
+        [experiment]
+        stop_time = 0.1
+        step = 0.01
+        """)
+    r = simulate(load_system(path, fmu_dir=fmu_dir), in_process=True)
+    assert r.status == "error at t=0" and r.failed_component == "source"
+    assert "frequency" in r.message
+
+
+def test_in_process_refuses_what_it_cannot_run(tmp_path, chain, fmu_dir):
+    system = load_system(chain(), fmu_dir=fmu_dir)
+    with pytest.raises(ValueError, match="in_process names nonsense, not components"):
+        simulate(system, in_process=["nonsense"])
+    with pytest.raises(TypeError, match="in_process and instances"):
+        simulate(system, in_process=True, instances=object())
+    # an FMU whose code is not Python (here: a description and no code at all)
+    from .fakes import write_description_fmu
+
+    fmu = write_description_fmu(tmp_path / "Plain.fmu", "Plain",
+                                [("y", "output", "Real", "", None)])
+    plain = load_system(write_system(tmp_path, f"""
+        [components.plain]
+        fmu = "{fmu}"
+        [experiment]
+        stop_time = 0.1
+        step = 0.01
+        """, name="plain.toml"))
+    r = simulate(plain, in_process=True)
+    assert r.status == "error at t=0" and r.failed_component == "plain"
+    assert "not a Python FMU" in r.message and "only run over FMI" in r.message
+
+
+def test_timings_count_every_call(chain, fmu_dir):
+    system = load_system(chain(stop=0.2), fmu_dir=fmu_dir)
+    for local in (False, True):
+        timings: dict = {}
+        r = simulate(system, in_process=local, timings=timings)
+        assert r.ok
+        assert set(timings) == {"source", "gain", "integ"}
+        for name, t in timings.items():
+            assert t["steps"] == system.n_steps == 20, name
+            assert t["step"] > 0.0 and t["get"] > 0.0 and t["record"] == 0.0
+        assert timings["source"]["set"] == 0.0 < timings["gain"]["set"]
+        _same_records(r, simulate(system), system.record)
+
+
+def test_a_slave_exception_is_fmi2fatal_with_its_message():
+    from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+    from cosim.inprocess import PythonFMU
+
+    class Broken(Fmi2Slave):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.y = 0.0
+            self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+        def do_step(self, current_time, step_size):
+            self.log("about to fail")
+            raise RuntimeError("boom")
+
+    messages: list = []
+    fmu = PythonFMU(Broken, "broken", Path("."), messages)
+    calls = fmu.loop_calls()
+    out = np.zeros(1)
+    assert calls["fmi2GetReal"](None, [0], 1, out) == 0 and out[0] == 0.0
+    assert calls["fmi2DoStep"](None, 0.0, 0.1, 1) == 4
+    assert messages == [("ok", "about to fail"), ("fatal", "fmi2DoStep: RuntimeError: boom")]
+    with pytest.raises(master.FMICallException, match="fmi2DoStep failed with status 4"):
+        fmu.doStep(0.0, 0.1)
