@@ -27,7 +27,9 @@ class GasLaw:
 
     def state(self, mass: float, vol: float, s_max: float, p_inf: float,
               speed: float) -> tuple[float, float, float, float, float, float, float, int]:
-        """Gas state for gas mass `mass` kg in volume `vol` m^3 at the cavitator conditions.
+        """Gas state for gas mass `mass` kg in volume `vol` m^3 at the cavitator conditions:
+        p_g = m R T / Vc, p_c = p_g + p_v (Eq. 4, docs/physics.md §4), the cavitation numbers
+        and the leakage (Eq. 5, leakage.py).
 
         Returns (mass, vented, p_g, sigma_v, sigma_c, q_out, m_out, regime): the mass left
         after blow-off, the mass vented by it, the gas pressure, both cavitation numbers,

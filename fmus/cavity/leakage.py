@@ -1,4 +1,5 @@
-"""Gas leakage from a ventilated cavity (docs/physics.md §4).
+"""Gas leakage from a ventilated cavity (the paper's leakage equation, Eq. 5; docs/physics.md
+§4).
 
 Volumetric leakage Q_out (m^3/s at cavity conditions) for the two closure regimes of the
 paper's leakage equation. Plain `math` on floats: the model calls this every internal step.
