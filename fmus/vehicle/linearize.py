@@ -22,7 +22,8 @@ sequence (singular at theta = +-90 deg only).
 About a steady turn the trim is not a rest point of every state: x, z and psi change at
 constant rates (the circle), and A holds the deviations' dynamics at the instant the trim
 describes (velocity along launch x). x, z and psi stay cyclic (nothing depends on them), so
-the modes without them are those of the turn itself.
+the modes without them are those of the turn itself. The quasi-steady cavity of a perturbed
+turning pose is the straight steady cavity of that pose, as in the trim's default.
 """
 
 from __future__ import annotations

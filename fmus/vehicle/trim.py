@@ -30,9 +30,10 @@ roll angle), so roll is neutral and not an unknown: the trim is taken at phi = 0
 body's roll rate is the steady turn's share of omega along its axis, p = r sin(theta).
 The cavity is the same steady cavity of the slice model for the turning pose, built for
 the cavitator's own velocity and force (the side force drives the lateral axis drift as
-the lift drives the vertical one); the curvature of the path over the cavity's length
-(about s^2 / 2R: 0.6 mm at the transom in a 1 g turn at 70 m/s) is left out (docs/vehicle.md,
-"Steady turn").
+the lift drives the vertical one). By default the curvature of the path over the cavity's
+length (s^2 / 2R: 0.6 mm at the transom in a 1 g turn at 70 m/s) is left out;
+cavity_path="circle" builds the cavity by flying the Cavity model round the circle instead,
+which moves the 1 g trim by 0.02 mrad in pitch and 0.7 mrad in yaw (docs/vehicle.md, 7.1).
 
 No equilibrium exists when the afterbody cannot touch the cavity (a dry body has no load
 behind the centre of mass to balance the cavitator's moment), when the cavity is shorter
