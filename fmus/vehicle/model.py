@@ -344,9 +344,7 @@ class VehicleModel(CopiedByState):
         wetted sections: with the compiled step its own output array (read it before the
         next call; do not write to it), else made by the reference."""
         k = self._kernel
-        if k is not None:
-            if not self._fresh:
-                self._refresh_kernel_outputs()
+        if k is not None and (self._fresh or self._refresh_kernel_outputs()):
             return k.out
         immersion, wetted = self.section_state()
         return np.concatenate([self.output_vector(), immersion, [wetted]])
@@ -612,7 +610,7 @@ class VehicleModel(CopiedByState):
         outputs() (from the compiled step when it ran), without building it (the FMU's
         per-step path)."""
         k = self._kernel
-        if k is None:
+        if k is None or not (self._fresh or self._refresh_kernel_outputs()):
             out = self._outputs()
             y = self._y
             state = {"position": y[0:3], "velocity_body": y[VEL], "omega": y[OMEGA],
@@ -620,27 +618,24 @@ class VehicleModel(CopiedByState):
             return [float((out[key] if key in out else state[key]) if i is None
                           else (out[key] if key in out else state[key])[i])
                     for key, i in OUTPUT_VECTOR]
-        if not self._fresh:
-            self._refresh_kernel_outputs()
         return k.out[:k.n_out].tolist()
 
-    def _refresh_kernel_outputs(self) -> None:
-        """The compiled outputs at the current state and last inputs (after set_state)."""
+    def _refresh_kernel_outputs(self) -> bool:
+        """The compiled outputs at the current state and last inputs (after set_state, or
+        a step the reference took): True, or False when the compiled step refuses the
+        inputs (that the reference took), and the reference's outputs are to be used."""
         self._require_initialized()
         k = self._kernel
-        status = k.step(k.model_ptr, k.own[0], k.own[1], *k.own, 0, *k.tail)
-        if status != _OK:  # inputs the reference took; it names the problem
-            self._reference()
-            raise ModelValidityError("the compiled step refused inputs the reference took")
+        if k.step(k.model_ptr, k.own[0], k.own[1], *k.own, 0, *k.tail) != _OK:
+            return False
         self._fresh = True
+        return True
 
     def section_state(self) -> tuple[np.ndarray, int]:
         """(section_immersion, wetted_sections) for the last inputs (read-only array)."""
         self._require_initialized()
         k = self._kernel
-        if k is not None:
-            if not self._fresh:
-                self._refresh_kernel_outputs()
+        if k is not None and (self._fresh or self._refresh_kernel_outputs()):
             immersion = k.out[k.n_out:k.n_out + self.n_stations].copy()
             wetted = int(k.out[k.n_out + self.n_stations])
         else:
