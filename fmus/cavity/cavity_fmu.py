@@ -207,28 +207,35 @@ class Cavity(SupercavSlave):
         other[self._vr_collapsed] = model.collapsed
 
     def step(self, time: float, dt: float) -> None:
-        model = self.model
-        self._take_inputs(model)
+        model, other = self.model, self.other
+        u = model.packed_inputs
+        self.real.take(self._input_vrs, out=u)
+        if not other[self._vr_use]:
+            u[-1] = math.nan
         flown_x = model.scalars.item(_X) if not self._warned_position else 0.0
-        # the geometry where the stations are at the end of the step: the cavitator moved
-        # along its velocity, the attitude held; none when the run stops on a collapse
+        # one call: the steps, the scalar outputs (in place) and the station geometry where
+        # the stations are at the end of the step (the cavitator moved along its velocity,
+        # the attitude held); outputs held when the run stops on a collapse
         if model.advance_packed(model.steps_for(dt), True, self._stop_on_collapse):
             # The slices lie where the cavitator already passed; an input position behind
             # that (held constant by a tool that does not drive it, say) would fold the
             # cavity onto itself, so the cavity flies on its own along the velocity.
             if not self._warned_position:
                 self.log(f"Cavity: at t = {time:.6g} s cavitator.position.x = "
-                         f"{model.packed_inputs[0]:.6g} m lies behind where the cavitator "
-                         f"already was ({flown_x:.6g} m); the cavity integrates the velocity "
-                         "instead while that lasts", Fmi2Status.warning)
+                         f"{u[0]:.6g} m lies behind where the cavitator already was "
+                         f"({flown_x:.6g} m); the cavity integrates the velocity instead "
+                         "while that lasts", Fmi2Status.warning)
                 self._warned_position = True
-        if self._stop_on_collapse and model.collapsed:
-            self.other[self._vr_collapsed] = True
+        collapsed = model.collapsed
+        if collapsed and self._stop_on_collapse:
+            other[self._vr_collapsed] = True
             raise ModelValidityError(
                 f"the cavity collapsed: its length {model.length:.3f} m is shorter than "
                 f"the body ({model.params.body_length:.3f} m), so the planing-force "
                 "model no longer holds (set stop_on_collapse = false to go on)")
-        self._publish()
+        other[self._vr_regime] = model.regime
+        other[self._vr_slices] = model.n_slices
+        other[self._vr_collapsed] = collapsed
 
     def get_model_state(self) -> dict[str, np.ndarray]:
         return self.model.get_state()
