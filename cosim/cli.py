@@ -446,7 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a system file or a built-in scenario")
     _system_options(p)
     p.add_argument("--stop-time", type=float, metavar="T", help="override the stop time, s")
-    p.add_argument("--step", type=float, metavar="H", help="override the communication step, s")
+    p.add_argument("--step", type=float, metavar="H",
+                   help="override the communication step, s (a component's step multiple "
+                        "keeps its sampling period, docs/master.md)")
     p.add_argument("--output-interval", type=float, metavar="DT",
                    help="override the output interval, s (a multiple of the step)")
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),

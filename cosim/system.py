@@ -281,6 +281,26 @@ def _is_multiple(a: float, b: float) -> bool:
     return n >= 1 and abs(n * b - a) <= _RELATIVE_TOL * max(abs(a), abs(b))
 
 
+def rescaled_multiple(multiple: int, file_step: float, step: float) -> tuple[int, str | None]:
+    """A step multiple stated against the file's step, for a run at another step.
+
+    A multiple above 1 is a sampling period (multiple * file_step: a digital controller's
+    rate), which the run keeps: the new multiple is period / step, rounded to a whole number
+    of at least 1; the second value says how the period changed where it could not be kept
+    (None where it was). A multiple of 1 steps at every macro step whatever the step.
+    """
+    if multiple == 1 or step == file_step:
+        return multiple, None
+    period = multiple * file_step
+    scaled = max(1, round(period / step))
+    if abs(scaled * step - period) <= _RELATIVE_TOL * period:
+        return scaled, None
+    every = f"every {scaled} steps" if scaled > 1 else "at every step"
+    return scaled, (f"its sampling period {period:g} s ({multiple} steps of {file_step:g} s) "
+                    f"is not a whole number of steps of {step:g} s: it samples {every} "
+                    f"({scaled * step:g} s)")
+
+
 def _base_unit(md: ModelDescription, unit: str) -> tuple | None:
     for u in md.unitDefinitions:
         if u.name == unit and u.baseUnit is not None:
@@ -410,6 +430,7 @@ class _Loader:
                 self.err(key, f"unknown entry{_suggest(key, list(TOP_LEVEL_KEYS))}; the "
                               f"entries are {', '.join(TOP_LEVEL_KEYS)}")
         experiment = self._table("experiment")
+        file_step = experiment.get("step")
         if stop_time is not None:
             experiment["stop_time"] = stop_time
         if step is not None:
@@ -434,6 +455,8 @@ class _Loader:
         self._drivers(connections, signals)
         self._roles()
         start, stop, h = self._experiment(experiment)
+        if step is not None and _is_number(file_step) and file_step > 0 and h > 0:
+            self._rescale_multiples(float(file_step), h)
         method, order = self._algorithm(algo_raw)
         record, interval = self._record(record_raw, signals, h)
         roles, options = self._metrics(signals)
@@ -573,6 +596,13 @@ class _Loader:
             if name not in table:
                 self.err(f"experiment.step_multiples.{name}",
                          f"no component named {name!r}{_suggest(name, list(table))}")
+
+    def _rescale_multiples(self, file_step: float, step: float) -> None:
+        """A --step override keeps the components' sampling periods (rescaled_multiple)."""
+        for comp in self.components.values():
+            comp.step_multiple, change = rescaled_multiple(comp.step_multiple, file_step, step)
+            if change:
+                self.notes.append(f"{comp.label}: {change}")
 
     def _known(self, comp: str) -> bool:
         return comp in self.components or comp in self.broken

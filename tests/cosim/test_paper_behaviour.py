@@ -41,7 +41,10 @@ def test_uncontrolled_run_diverges_as_in_the_paper(uncontrolled):
 
 @pytest.fixture(scope="module")
 def main_job(fmu_dir):
-    return simulate("depth-dqn-adrc", fmu_dir=fmu_dir, progress=False)
+    # at the 1 ms step (the controllers every step, the ventilation every 10th: within
+    # millimetres of the 1e-4 s default, docs/master.md, tests/cosim/test_multirate.py),
+    # a tenth of the default's macro steps
+    return simulate("depth-dqn-adrc", fmu_dir=fmu_dir, progress=False, step=1e-3)
 
 
 def test_main_job_holds_the_cavity_and_reaches_the_depth(main_job):

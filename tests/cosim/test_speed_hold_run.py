@@ -13,7 +13,10 @@ from fmus.controllers.speed import cavitator_drag
 
 @pytest.fixture(scope="module")
 def run(fmu_dir):
-    return simulate("depth-dqn-adrc", fmu_dir=fmu_dir, progress=False, stop_time=3.0)
+    # the 1 ms step keeps the propulsion's 1 ms sampling (docs/master.md) at a tenth of
+    # the default's macro steps
+    return simulate("depth-dqn-adrc", fmu_dir=fmu_dir, progress=False, stop_time=3.0,
+                    step=1e-3)
 
 
 def test_the_propulsion_holds_the_speed_through_the_dive(run):

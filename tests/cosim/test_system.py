@@ -7,7 +7,13 @@ from pathlib import Path
 import pytest
 
 from cosim.scenarios import list_scenarios, scenario_names, scenario_path
-from cosim.system import SystemFileError, load_system, parse_assignment, parse_value
+from cosim.system import (
+    SystemFileError,
+    load_system,
+    parse_assignment,
+    parse_value,
+    rescaled_multiple,
+)
 
 from .conftest import write_system
 from .fakes import write_description_fmu
@@ -414,14 +420,18 @@ def test_scenarios_check_against_the_interface_contract(name, contract_dir):
     """Against the built FMUs where they exist, else against the contract's names."""
     system = load_system(name, fmu_dir=contract_dir)
     assert system.notes == []
-    assert system.stop_time > 0 and system.step == 1e-3
+    assert system.stop_time > 0 and system.step == 1e-4
     for comp in system.components.values():
         for v in comp.description.modelVariables:
             if v.causality == "input":
                 assert system.driver_of(f"{comp.name}.{v.name}") or v.start is not None
     if "depth" in system.components:
         assert system.roles["depth"] == "vehicle.depth"
-        assert system.components["ventilation"].step_multiple == 10
+        # the controllers sample every 1 ms, the ventilation decides every 10 ms
+        assert system.components["ventilation"].step_multiple == 100
+        assert system.components["depth"].step_multiple == 10
+        assert system.components["pitch"].step_multiple == 10
+        assert system.components["vehicle"].step_multiple == 1
         assert len([c for c in system.connections if c.target.startswith("vehicle.station[")]
                    ) == 120
 
@@ -483,3 +493,38 @@ def test_an_expected_outcome_must_be_one_of_the_outcomes(tmp_path, contract_dir)
         load_system(path, fmu_dir=contract_dir)
     text = str(err.value)
     assert "expected.outcome" in text and "expected.why" in text
+
+
+def test_a_step_override_keeps_the_sampling_periods(tmp_path, fmu_dir):
+    path = write_system(tmp_path, BASE.replace("step = 0.01", "step = 0.001") + """
+        [experiment.step_multiples]
+        gain = 10
+        """)
+    system = load_system(path, fmu_dir=fmu_dir)
+    assert (system.components["gain"].step_multiple, system.components["integ"].step_multiple
+            ) == (10, 1)
+    # coarser: the gain still samples every 10 ms; finer: the same; a component without a
+    # multiple steps at every macro step whatever the step
+    for step, gain in ((0.002, 5), (0.01, 1), (0.0001, 100)):
+        system = load_system(path, fmu_dir=fmu_dir, step=step)
+        assert system.step == step and system.notes == []
+        assert system.components["gain"].step_multiple == gain, step
+        assert system.components["integ"].step_multiple == 1
+    # a period the new step does not divide: the nearest whole number of steps, with a note
+    system = load_system(path, fmu_dir=fmu_dir, step=0.004, output_interval=0.02)
+    assert system.components["gain"].step_multiple == 2
+    assert system.notes == ["components.gain: its sampling period 0.01 s (10 steps of 0.001 s) "
+                            "is not a whole number of steps of 0.004 s: it samples every 2 "
+                            "steps (0.008 s)"]
+    system = load_system(path, fmu_dir=fmu_dir, step=0.05, output_interval=0.05)
+    assert system.components["gain"].step_multiple == 1
+    assert "it samples at every step (0.05 s)" in system.notes[0]
+
+
+def test_rescaled_multiple():
+    assert rescaled_multiple(10, 1e-4, 1e-3) == (1, None)
+    assert rescaled_multiple(100, 1e-4, 1e-3) == (10, None)
+    assert rescaled_multiple(100, 1e-4, 1e-4) == (100, None)
+    assert rescaled_multiple(1, 1e-4, 1e-3) == (1, None)
+    assert rescaled_multiple(1, 1e-3, 1e-5) == (1, None)
+    assert rescaled_multiple(3, 1e-3, 2e-3)[0] == 2  # 3 ms at 2 ms: round(1.5)

@@ -14,7 +14,9 @@ from fmus.vehicle.trim import TrimCondition, solve_trim
 
 
 def test_turn_dive_adrc_turns_without_losing_depth_cavity_or_roll(fmu_dir: Path) -> None:
-    result = simulate(load_system("turn-dive-adrc", fmu_dir=fmu_dir), progress=False)
+    # the 1 ms step keeps the controllers' sampling (docs/master.md), a tenth of the steps
+    result = simulate(load_system("turn-dive-adrc", fmu_dir=fmu_dir, step=1e-3),
+                      progress=False)
     assert result.ok, result.status_line()
     m = result.metrics()
     assert m["heading_overshoot_deg"] <= 2.0
