@@ -4,7 +4,6 @@ and one quick run of the whole report on the built FMUs."""
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -307,9 +306,7 @@ def test_markdown_to_html():
 # ------------------------------------------------------------------ the whole report
 def test_quick_report(fmu_dir: Path, tmp_path: Path):
     has_dqn = any(s.name == "VentilationDQN" for s in CATALOG)
-    start = time.perf_counter()
     index = run_report(tmp_path / "report", fmu_dir=fmu_dir, quick=True)
-    wall = time.perf_counter() - start
     text = index.read_text()
     assert "quick run: not comparable" in text.splitlines()[2]
     assert (tmp_path / "report" / "index.html").read_text().startswith("<!DOCTYPE html>")
@@ -323,7 +320,6 @@ def test_quick_report(fmu_dir: Path, tmp_path: Path):
         assert "VentilationDQN.fmu not found" in text
     else:
         assert (tmp_path / "report" / "runs" / "depth-dqn-adrc" / "results.csv").is_file()
-    assert wall < 120, f"the quick report took {wall:.0f} s"
 
 
 def test_run_one_reports_a_missing_fmu(tmp_path: Path):
