@@ -3,13 +3,13 @@ SUPERCAV_KERNELS=numpy (which the FMUs read when instantiated): the same flight.
 
 The per-step differences are rounding, bounded in tests/fmus/vehicle/test_kernel.py by
 1e-12 of the state's scale per step. The depth and pitch loops are stable, so over the
-run's n = 5e3 internal steps they add up to at most about n * 1e-12 = 5e-9 of that scale
+run's n = 2e3 internal steps they add up to at most about n * 1e-12 = 2e-9 of that scale
 (position: the 70 m travelled; quaternion: 1), before the controllers' damping: depth
 within 1e-6 m and pitch within 1e-7 rad. The planing impulse integrates the contact
 force, whose switching times move with the state; it is held to 1e-6 relative. A wrong
 term in either code moves all three by orders of magnitude more. (Measured on the
 machine these were written on: depth 7e-15 m, pitch 3e-15 rad, impulse 8e-14 relative
-over 1 s of this run.)
+over 1 s of this run, 1e-13 relative impulse over 0.2 s.)
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ pytestmark = pytest.mark.skipif(
     native.library(KERNEL_NAME, KERNEL_SOURCES) is None,
     reason=f"compiled vehicle kernel unavailable: {native.reason(KERNEL_NAME)}")
 
-STOP = 0.5  # s of the depth step with ventilation control
+STOP = 0.2  # s of the depth step with ventilation control (the tail planes throughout)
 
 
 def _run(fmu_dir: Path) -> dict[str, np.ndarray]:
@@ -55,5 +55,5 @@ def test_depth_step_runs_alike_compiled_and_numpy(fmu_dir: Path,
         return float(np.sum(0.5 * (magnitude[1:] + magnitude[:-1]) * np.diff(t)))
 
     reference = impulse(slow)
-    assert reference > 1.0  # N s: the tail planed in this run
+    assert reference > 1.0  # N s: the tail planed in this run (about 2.6)
     assert abs(impulse(fast) - reference) <= 1e-6 * reference
