@@ -4,7 +4,7 @@ SUPERCAV_KERNELS=numpy (which the FMUs read when instantiated): the same flight.
 The per-step differences are rounding, bounded in tests/fmus/vehicle/test_kernel.py by
 1e-12 of the state's scale per step. The depth and pitch loops are stable, so over the
 run's n = 2e3 internal steps they add up to at most about n * 1e-12 = 2e-9 of that scale
-(position: the 70 m travelled; quaternion: 1), before the controllers' damping: depth
+(position: the 14 m travelled; quaternion: 1), before the controllers' damping: depth
 within 1e-6 m and pitch within 1e-7 rad. The planing impulse integrates the contact
 force, whose switching times move with the state; it is held to 1e-6 relative. A wrong
 term in either code moves all three by orders of magnitude more. (Measured on the
