@@ -8,9 +8,9 @@
   loads libpython itself, no LD_PRELOAD needed (`ecos_environment(preload=True)` is the
   recipe for FMUs built without the loader).
 - `fmutool_check` is fmu-manipulation-toolbox's `fmutool -check` through its Python API.
-- `SspSystem` / `write_ssp` write a minimal SSP 1.0 (SystemStructure.ssd, FMUs in
-  resources/, parameters as an inline parameter set named "initial"), for the tests
-  until the master's `cosim.ssp.export_ssp` covers a system.
+- `SspSystem` / `write_ssp`: a few FMU instances, their connections and parameters
+  written as an SSP by `cosim.ssp.export_ssp` (parameters in an inline parameter set
+  named "initial", `PARAMETER_SET`, which ecos applies by that name).
 """
 
 from __future__ import annotations
@@ -29,29 +29,41 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from xml.etree.ElementTree import Element, ElementTree, SubElement, indent, register_namespace
 
 import numpy as np
 
 from .loader import libpython_path
-
-PARAMETER_SET = "initial"
-"""Name of the inline parameter set `write_ssp` writes (ecos applies it by this name)."""
-
-_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+from .ssp import PARAMETER_SET as PARAMETER_SET  # the set ecos is told to apply
+from .ssp import export_ssp
+from .system import System
 
 
 # ------------------------------------------------------------------------- the system
 @dataclass(frozen=True)
 class SspSystem:
-    """FMU instances, output -> input connections ("inst.var") and parameter values."""
+    """FMU instances, output -> input connections ("inst.var") and parameter values (or
+    start values of inputs), the least a cross-tool run needs."""
 
     name: str
     components: Mapping[str, Path]
     connections: Sequence[tuple[str, str]] = ()
     parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    def as_system(self, stop_time: float = 1.0, step: float = 0.01) -> System:
+        """The master's System of these instances (Jacobi: what libcosim and ecos do)."""
+        from .system import load_system
+
+        params: dict[str, dict[str, Any]] = {inst: {} for inst in self.components}
+        for ref, value in self.parameters.items():
+            inst, var = _split(ref)
+            params[inst][var] = value
+        return load_system({
+            "name": self.name,
+            "components": {inst: {"fmu": str(Path(fmu).resolve()), "parameters": params[inst]}
+                           for inst, fmu in self.components.items()},
+            "connections": [list(pair) for pair in self.connections],
+            "experiment": {"start_time": 0.0, "stop_time": stop_time, "step": step},
+            "algorithm": {"method": "jacobi", "order": list(self.components)}})
 
 
 def _split(ref: str) -> tuple[str, str]:
@@ -62,89 +74,21 @@ def _split(ref: str) -> tuple[str, str]:
     return instance, variable
 
 
-def _ssp_type(value: Any) -> str:
-    if isinstance(value, bool):
-        return "Boolean"
-    if isinstance(value, int):
-        return "Integer"
-    if isinstance(value, str):
-        return "String"
-    return "Real"
-
-
 def write_ssp(system: SspSystem, out: Path) -> Path:
-    """Write `system` as an SSP: a folder, or a zip archive when `out` ends with .ssp."""
+    """Write `system` as an SSP through `cosim.ssp.export_ssp` (the project's one SSP
+    writer): a zip archive when `out` ends with .ssp, else that archive unzipped into the
+    folder `out`."""
     out = Path(out)
-    staging = Path(tempfile.mkdtemp(prefix="supercav_ssp_")) if out.suffix == ".ssp" else out
-    try:
-        (staging / "resources").mkdir(parents=True, exist_ok=True)
-        for fmu in system.components.values():
-            shutil.copy2(fmu, staging / "resources" / Path(fmu).name)
-        for prefix, uri in (("ssd", _SSD), ("ssc", _SSC), ("ssv", _SSV)):
-            register_namespace(prefix, uri)  # readable prefixes instead of ns0, ns1
-        tree = ElementTree(_ssd_root(system))
-        indent(tree)
-        tree.write(staging / "SystemStructure.ssd", encoding="UTF-8", xml_declaration=True)
-        if out.suffix == ".ssp":
-            out.parent.mkdir(parents=True, exist_ok=True)
-            with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
-                for path in sorted(staging.rglob("*")):
-                    if path.is_file():
-                        archive.write(path, path.relative_to(staging).as_posix())
-    finally:
-        if out.suffix == ".ssp":
-            shutil.rmtree(staging, ignore_errors=True)
+    if out.suffix == ".ssp":
+        export_ssp(system.as_system(), out)
+        return out
+    with tempfile.TemporaryDirectory(prefix="supercav_ssp_") as tmp:
+        archive = Path(tmp) / f"{system.name}.ssp"
+        export_ssp(system.as_system(), archive)
+        out.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(archive) as zipped:
+            zipped.extractall(out)
     return out
-
-
-def _ssd_root(system: SspSystem) -> Element:
-    root = Element(f"{{{_SSD}}}SystemStructureDescription",
-                   {"version": "1.0", "name": system.name})
-    sys_node = SubElement(root, f"{{{_SSD}}}System", {"name": system.name})
-    elements = SubElement(sys_node, f"{{{_SSD}}}Elements")
-    for inst, fmu in system.components.items():
-        _component(elements, inst, Path(fmu), {
-            var: value for ref, value in system.parameters.items()
-            for i, var in [_split(ref)] if i == inst})
-    if system.connections:
-        conns = SubElement(sys_node, f"{{{_SSD}}}Connections")
-        for source, target in system.connections:
-            (se, sc), (te, tc) = _split(source), _split(target)
-            SubElement(conns, f"{{{_SSD}}}Connection", {
-                "startElement": se, "startConnector": sc,
-                "endElement": te, "endConnector": tc})
-    SubElement(root, f"{{{_SSD}}}DefaultExperiment", {"startTime": "0"})
-    return root
-
-
-def _component(parent: Element, inst: str, fmu: Path, params: dict[str, Any]) -> None:
-    """A Component with a connector per input/output/parameter and its parameter set."""
-    from fmpy import read_model_description
-
-    md = read_model_description(str(fmu))
-    comp = SubElement(parent, f"{{{_SSD}}}Component", {
-        "name": inst, "source": f"resources/{fmu.name}",
-        "type": "application/x-fmu-sharedlibrary"})
-    connectors = SubElement(comp, f"{{{_SSD}}}Connectors")
-    for v in md.modelVariables:
-        if v.causality in ("input", "output", "parameter"):
-            node = SubElement(connectors, f"{{{_SSD}}}Connector",
-                              {"name": v.name, "kind": v.causality})
-            SubElement(node, f"{{{_SSC}}}{'Integer' if v.type == 'Enumeration' else v.type}")
-    if not params:
-        return
-    binding = SubElement(SubElement(comp, f"{{{_SSD}}}ParameterBindings"),
-                         f"{{{_SSD}}}ParameterBinding")
-    pset = SubElement(SubElement(binding, f"{{{_SSD}}}ParameterValues"),
-                      f"{{{_SSV}}}ParameterSet", {"version": "1.0", "name": PARAMETER_SET})
-    values = SubElement(pset, f"{{{_SSV}}}Parameters")
-    for var, value in params.items():
-        node = SubElement(values, f"{{{_SSV}}}Parameter", {"name": var})
-        if isinstance(value, bool):
-            text = "true" if value else "false"
-        else:
-            text = repr(float(value)) if _ssp_type(value) == "Real" else str(value)
-        SubElement(node, f"{{{_SSV}}}{_ssp_type(value)}", {"value": text})
 
 
 def _steps(start: float, stop: float, step: float) -> int:

@@ -217,14 +217,15 @@ def test_closed_loop_ssp_in_libcosim_matches_the_master(fmu_dir: Path,
                                                         tmp_path: Path) -> None:
     """depth-dqn-adrc (Vehicle, Cavity, DepthLoop, PitchADRC, VentilationDQN) exported as
     SSP and run in libcosim, against the master in Jacobi mode (libcosim's algorithm).
-    SSP 1.0 has no step multiple, so the ventilation steps every 1 ms here; it still
-    decides every 50 ms (its own interval)."""
+    SSP 1.0 has no step multiple, so every component steps every 1 ms here (the
+    ventilation still decides at its own interval)."""
     load_system = pytest.importorskip("cosim.system").load_system
     simulate = pytest.importorskip("cosim.master").simulate
     export_ssp = pytest.importorskip("cosim.ssp").export_ssp
     system = load_system("depth-dqn-adrc", stop_time=CLOSED_LOOP_STOP, algorithm="jacobi",
-                         fmu_dir=fmu_dir)
-    system.components["ventilation"].step_multiple = 1
+                         step=1e-3, output_interval=1e-3, fmu_dir=fmu_dir)
+    for comp in system.components.values():
+        comp.step_multiple = 1
     system.record = list(dict.fromkeys([*system.record, *CLOSED_LOOP]))
     path = tmp_path / "closed_loop.ssp"
     export_ssp(system, path)
@@ -357,7 +358,12 @@ def main_loop(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory):
     simulate = pytest.importorskip("cosim.master").simulate
     from cosim.ssp import export_ssp
 
-    system = load_system("depth-dqn-adrc", stop_time=MAIN_LOOP_STOP, fmu_dir=fmu_dir)
+    # at 1 ms, the ventilation deciding every 10 ms and the rest at every step, whatever
+    # the scenario file's own step
+    system = load_system("depth-dqn-adrc", stop_time=MAIN_LOOP_STOP, step=1e-3,
+                         output_interval=1e-3, fmu_dir=fmu_dir)
+    for name, comp in system.components.items():
+        comp.step_multiple = 10 if name == "ventilation" else 1
     path = tmp_path_factory.mktemp("main_loop") / "depth-dqn-adrc.ssp"
     warnings = export_ssp(system, path)
     result = simulate(system, progress=False)
