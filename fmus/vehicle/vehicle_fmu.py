@@ -1,8 +1,11 @@
 """Vehicle FMU: the 6-DOF supercavitating vehicle (paper Section 2.2) over `VehicleModel`.
 
 The station inputs (cavity radius, its rate, axis offset and axis velocity at each of the K
-stations) sit in one contiguous block of the FMU's storage, which the model reads as its
-(6, K) station array without copying. Outputs are those at the end of the step.
+stations) sit in one contiguous block of the FMU's storage, and the four scalar inputs in
+another; the model is bound to both (VehicleModel.bind_inputs) and its compiled step reads
+them where they are. A doStep is then the base class's input check, one advance_bound()
+and three slice copies of the model's output array into the storage: no VehicleInputs, no
+dictionary per step. Outputs are those at the end of the step.
 """
 
 from __future__ import annotations
