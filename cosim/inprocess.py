@@ -79,11 +79,13 @@ class PythonFMU:
 
     in_process = True
 
-    def __init__(self, cls: type, instance_name: str, resources: Path,
-                 messages: list[tuple[str, str]]) -> None:
-        self.messages = messages
-        # the keyword arguments pythonfmu's library passes
-        self.component = cls(instance_name=instance_name, resources=str(resources),
+    def __init__(self, cls: type, instance_name: str, resources: Path | None,
+                 messages: list[tuple[str, str]] | None = None) -> None:
+        self.messages = [] if messages is None else messages
+        # the keyword arguments pythonfmu's library passes (no resources folder: a slave
+        # class of the source tree, run without an FMU)
+        self.component = cls(instance_name=instance_name,
+                             resources=None if resources is None else str(resources),
                              logger=None, visible=0)
         self._queue: list[Any] = self.component.log_queue
         self._freed = False
@@ -172,6 +174,26 @@ class PythonFMU:
 
     def setString(self, vr: list[int], value: list[str]) -> None:
         self._set("String", vr, value)
+
+    # ------------------------------------------------------------------- by name
+    def references(self) -> dict[str, tuple[int, str]]:
+        """Every variable's (value reference, FMI type) by name, from the slave's own
+        registration."""
+        return {v.name: (vr, type(v).__name__) for vr, v in self.component.vars.items()}
+
+    def set_values(self, values: dict[str, Any]) -> None:
+        """Set variables of any type by name (parameters, start values, inputs)."""
+        refs = self.references()
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, value in values.items():
+            if name not in refs:
+                raise KeyError(f"{self.component.modelName} has no variable {name!r}")
+            vr, kind = refs[name]
+            group = groups.setdefault(kind, ([], []))
+            group[0].append(vr)
+            group[1].append(value)
+        for kind, (vrs, vals) in groups.items():
+            self._set(kind, vrs, vals)
 
     # ------------------------------------------------------------- the loop's calls
     def loop_calls(self) -> dict[str, Callable[..., int]]:
