@@ -136,7 +136,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     with stop_on_signals(redeliver=False):
         staging = _output_folder(out, args.force)
         try:
-            result = simulate(system, progress=progress, spool_dir=staging)
+            result = simulate(system, progress=progress, spool_dir=staging,
+                              in_process=args.in_process)
             if args.plot and not args.quiet and sys.stderr.isatty():
                 # after the progress bar, the plots take seconds: say what is going on
                 print("writing the results and plotting ...", file=sys.stderr, flush=True)
@@ -458,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics listing")
     p.add_argument("--force", action="store_true",
                    help="replace the results already in the output folder")
+    p.add_argument("--in-process", action="store_true",
+                   help="run every FMU's own Python slave class in this process, by the "
+                        "same loop (the same numbers, without the FMI calls' cost)")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("list", help="list the built-in scenarios")

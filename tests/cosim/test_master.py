@@ -506,3 +506,15 @@ def test_a_slave_exception_is_fmi2fatal_with_its_message():
     assert messages == [("ok", "about to fail"), ("fatal", "fmi2DoStep: RuntimeError: boom")]
     with pytest.raises(master.FMICallException, match="fmi2DoStep failed with status 4"):
         fmu.doStep(0.0, 0.1)
+
+
+def test_the_command_line_runs_in_process(chain, fmu_dir, tmp_path, capsys):
+    from cosim import cli
+
+    out = tmp_path / "inproc"
+    status = cli.main(["run", str(chain(stop=0.1)), "--in-process", "--fmu-dir", str(fmu_dir),
+                       "--out", str(out), "--quiet"])
+    assert status == 0, capsys.readouterr().err
+    data = read_csv(str(out / "results.csv"))
+    fmi = simulate(load_system(chain(stop=0.1), fmu_dir=fmu_dir))
+    np.testing.assert_array_equal(data["integ.x"], fmi["integ.x"])
