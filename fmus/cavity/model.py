@@ -64,7 +64,8 @@ _PACKED_FLAGS = (int(Flags.GUARD_POSITION), int(Flags.GUARD_POSITION | Flags.OUT
 
 
 class CavityModel(CopiedByState):
-    """Unsteady cavity around a moving cavitator; plain numpy, no FMI.
+    """Unsteady cavity around a moving cavitator: the numpy reference, or the compiled
+    kernel when it can be had (`kernels`); no FMI.
 
     Call `initialize(inputs)` once, then `advance(duration, inputs)` with the inputs held
     over `duration` (a positive integer multiple of params.dt). Between calls the cavitator
@@ -73,8 +74,9 @@ class CavityModel(CopiedByState):
     stations from `station_geometry`.
 
     A caller that steps often (the Cavity FMU) writes the inputs into `packed_inputs`
-    (inputs.INPUT_NAMES) and calls `advance_packed`, which also writes the station geometry
-    into `geometry`: one compiled call per communication step.
+    (inputs.INPUT_NAMES) and calls `advance_packed`, which also writes the scalar outputs
+    into `outputs` (OUTPUTS) and the station geometry into `geometry`: one compiled call
+    per communication step.
     """
 
     def __init__(self, params: CavityParams | None = None, kernels: str = "auto") -> None:
@@ -104,7 +106,8 @@ class CavityModel(CopiedByState):
         return "compiled" if self._kernel is not None else "numpy"
 
     @property
-    def _store(self) -> st.SliceStore:  # the name the tests of copies use
+    def _store(self) -> st.SliceStore:
+        """The slice store under its earlier name (`store`)."""
         return self.store
 
     # ------------------------------------------------------------------ set-up
