@@ -5,9 +5,10 @@ quantity is a contiguous row view. The youngest slice sits at `lo`: a birth writ
 lo - 1, so the vectorised cumulative sum from `lo` runs from the cavitator aft, which is
 the order the axis drift needs (volume ahead of each slice). Open slices are
 [lo, lo + n_open); when the cavity has closed, one closed slice (the "marker") follows at
-lo + n_open and is kept only to interpolate the closure point. Column lo - 1 is scratch
-(the cavitator's section for the trapezoid volume). When `lo` reaches 1 the live block is
-copied to the top of the buffer (amortised O(1) per birth).
+lo + n_open and is kept only to interpolate the closure point. When `lo` reaches 1 the
+live block is copied to the top of the buffer (amortised O(1) per birth; the compiled
+kernel does the same copy itself). The compiled kernel reads and writes these arrays in
+place (csrc/cavity.c).
 """
 
 from __future__ import annotations
@@ -84,8 +85,7 @@ class SliceStore:
         return self.lo + self.n_open + (1 if self.has_marker else 0)
 
     def make_room(self) -> None:
-        """Guarantee free columns at lo - 1 and lo - 2 (compacting if needed): the birth
-        takes the first, the step uses the second as the cavitator's section."""
+        """Guarantee a free column at lo - 1 for a birth (compacting if needed)."""
         if self.n_open + 1 > self.max_slices:
             raise overflow(self.max_slices)
         if self.lo <= 1:
