@@ -200,3 +200,31 @@ def test_slice_every_changes_little() -> None:
     coarse, _ = _model(slice_every=4)
     assert coarse.length == pytest.approx(fine.length, rel=1e-3)
     assert coarse.n_slices == pytest.approx(fine.n_slices / 4, abs=1)
+
+
+@pytest.mark.parametrize("kernels", ["numpy", "auto"])
+def test_advance_packed_writes_the_outputs_into_shared_arrays(kernels: str) -> None:
+    from fmus.cavity.model import OUTPUTS
+
+    mdot = steady_ventilation_for_length(1.8, 5.0, 70.0)
+    model = CavityModel(CavityParams(), kernels=kernels)
+    inp = inputs(depth=5.0, mdot=mdot, attitude=np.array([0.0, 0.01, 0.0]))
+    model.initialize(inp)
+    storage = np.zeros(3 + len(OUTPUTS) + model.geometry.size)  # an FMU's Real storage
+    outputs = storage[3:3 + len(OUTPUTS)]
+    geometry = storage[3 + len(OUTPUTS):].reshape(model.geometry.shape)
+    model.share_outputs(outputs)
+    model.share_geometry(geometry)
+    model.packed_inputs[:] = (0.0, -5.0, 0.0, 70.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.0,
+                              mdot, np.nan)
+    assert not model.advance_packed(10)
+    assert outputs.tolist() == [getattr(model, name) for name in OUTPUTS]
+    block = np.zeros_like(geometry)
+    inside = model.station_geometry_into(np.array([70.0, 0.0, 0.0]),
+                                         np.array([0.0, 0.01, 0.0]), block)
+    assert inside.all()
+    np.testing.assert_array_equal(geometry, block)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        model.share_geometry(np.zeros((model.geometry.shape[1], 6)).T)
+    with pytest.raises(ValueError, match="outputs"):
+        model.share_outputs(np.zeros(len(OUTPUTS) + 1))
