@@ -129,9 +129,13 @@ np.savez(sys.argv[4], **got)
 
 @pytest.mark.skipif(_libcosim_reason() is not None, reason=str(_libcosim_reason()))
 def test_the_exported_ssp_carries_the_maps_to_libcosim(fmu_dir, foreign, tmp_path):
-    system = load_system("depth-dqn-pid", fmu_dir=fmu_dir, stop_time=STOP,
-                         algorithm="jacobi", swaps={"pitch": str(foreign)}, maps=MAP)
-    system.components["ventilation"].step_multiple = 1  # SSP 1.0 has no step multiple
+    # SSP 1.0 has no step multiple: every component at every 1 ms step, whatever the
+    # scenario file's own step
+    system = load_system("depth-dqn-pid", fmu_dir=fmu_dir, stop_time=STOP, step=1e-3,
+                         output_interval=1e-3, algorithm="jacobi",
+                         swaps={"pitch": str(foreign)}, maps=MAP)
+    for comp in system.components.values():
+        comp.step_multiple = 1
     path = tmp_path / "mapped.ssp"
     export_ssp(system, path)
     import zipfile
