@@ -281,6 +281,9 @@ def build_rows(scenario: str, default_step: float, a_fine: dict[str, Any],
     rows.append(_row("b", f"  price of FMI (a)/(b) at h = {FINE_STEP:g} s", ratio, "x",
                      "in-process wall", b_fine["wall"], ratio, PRICE_TARGET_TEXT,
                      ratio <= PRICE_TARGET))
+    # on a shared machine the CPU times say the same with less of the others' load in it
+    rows.append(_row("b", "  CPU time of that run; (a)/(b) in CPU time", b_fine["cpu"], "s",
+                     "(a)'s CPU time", a_fine["cpu"], a_fine["cpu"] / b_fine["cpu"]))
     # per macro step against what real time allows (h): the FMI share alone is the floor
     # that no model speed-up removes
     steps = round(a_fine["sim"] / FINE_STEP)
