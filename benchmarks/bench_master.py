@@ -5,7 +5,10 @@
 The test FMUs (build them with `supercav build --testing`) as a chain source -> gain ->
 integrator. "bare" is the loop one writes by hand on FMPy's FMU2Slave: per FMU setReal,
 doStep, getReal with Python lists. The master adds signals, recording at every step and
-the failure checks. Runs interleave and the minimum is reported (the machine is shared).
+the failure checks; "master in-process" is the same loop with the FMUs' slave classes
+called directly (`simulate(in_process=True)`). The master's figures are its wall time less
+that of a 10-step run, so that instantiation and initialisation (which the bare loop
+leaves out) cancel. Runs interleave and the minimum is reported (the machine is shared).
 Numbers only; not a test.
 """
 
@@ -75,19 +78,29 @@ def main() -> None:
     args = parser.parse_args()
     fmu_dir = Path(args.fmu_dir)
     h = 0.001
+    short_steps = 10
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "chain.toml"
         path.write_text(SYSTEM.format(stop=args.steps * h))
         system = load_system(path, fmu_dir=fmu_dir)
-        times: dict[str, list[float]] = {"master": [], "bare FMPy": []}
+        short = load_system(path, fmu_dir=fmu_dir, stop_time=short_steps * h)
+        times: dict[str, list[float]] = {"master": [], "master in-process": [],
+                                         "bare FMPy": []}
+
+        def per_step(in_process: bool) -> float:
+            long_run = simulate(system, progress=False, in_process=in_process).wall_time
+            short_run = simulate(short, progress=False, in_process=in_process).wall_time
+            return (long_run - short_run) / (args.steps - short_steps)
+
         for _ in range(args.repeat):
-            result = simulate(system, progress=False)
-            times["master"].append(result.wall_time)
-            times["bare FMPy"].append(bare(fmu_dir, args.steps, h))
-    best = {k: min(v) / args.steps * 1e6 for k, v in times.items()}
+            times["master"].append(per_step(False))
+            times["master in-process"].append(per_step(True))
+            times["bare FMPy"].append(bare(fmu_dir, args.steps, h) / args.steps)
+    best = {k: min(v) * 1e6 for k, v in times.items()}
     for name, us in best.items():
-        print(f"{name:10s} {us:7.1f} us per macro step (3 FMUs)")
-    print(f"ratio      {best['master'] / best['bare FMPy']:7.2f}")
+        print(f"{name:18s} {us:7.1f} us per macro step (3 FMUs)")
+    print(f"master / bare      {best['master'] / best['bare FMPy']:7.2f}")
+    print(f"master / in-process {best['master'] / best['master in-process']:6.2f}")
 
 
 if __name__ == "__main__":
