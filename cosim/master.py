@@ -2,20 +2,24 @@
 
 All values that move between FMUs live in one flat float64 buffer: every needed output of
 every component, every signal, and the constant inputs that are recorded have a slot. Per
-component the plan holds, built once: the input value references, the buffer slots they
-come from (one `ndarray.take` gathers them into a ctypes-shared array), and the output value
-references with a ctypes array that *is* the component's slice of the buffer, so that
-`fmi2GetReal` writes straight into it. The macro step then makes one set, one step and one
-get per FMU, through FMPy's ctypes functions with arrays prepared once: no dictionaries, no
-allocation, no Python-level FMI wrappers in the loop. Integer and Boolean outputs that feed
-no input are read only when a sample is recorded (an output holds between its FMU's steps).
+component the plan holds, built once, three actions: set its inputs (one `ndarray.take`
+gathers their slots into a ctypes-shared array for `fmi2SetReal`), step it, get its
+outputs (`fmi2GetReal` writes straight into a ctypes array that *is* the component's slice
+of the buffer), each through FMPy's ctypes functions with arrays prepared once, checking
+the status itself: no dictionaries, no allocation, no Python-level FMI wrappers in the
+loop. Integer and Boolean outputs that feed no input are read only when a sample is
+recorded (an output holds between its FMU's steps).
 
-Time is `start + k*h` at every macro step, never an accumulated sum. A component with step
-multiple m steps at every m-th macro step, over m*h (the last one cut at the stop time).
-Gauss-Seidel steps the components in the declared order, each reading the newest outputs;
-Jacobi sets every input from the previous macro step's outputs, then steps all, then reads
-all.
-"""
+One loop runs every macro step through a schedule of those actions; the algorithm is the
+schedule's order. Gauss-Seidel: per component in the declared order, set, step, get, each
+reading the newest outputs; Jacobi: every input from the previous macro step's outputs,
+all the sets, then all the steps, then all the gets. Time is `start + k*h` at every macro
+step, never an accumulated sum. A component with step multiple m steps at every m-th
+macro step, over m*h (the last one cut at the stop time).
+
+An in-process component (`simulate(in_process=...)`, cosim.inprocess) is its FMU's own
+pythonfmu slave class called directly, with the same call signatures: the same plan, loop
+and recording run it."""
 
 from __future__ import annotations
 
