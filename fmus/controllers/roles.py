@@ -100,7 +100,16 @@ ROLES = {
 }
 
 
-def role_interface(role: str) -> tuple[set[str], set[str]]:
-    """(input names, output names) that every FMU of `role` must have."""
+OPTIONAL_INPUTS: dict[str, frozenset[str]] = {"depth": frozenset({"turn_rate"})}
+"""Role inputs an FMU of the role may lack: a depth loop for level flight needs no turn
+rate. A system that connects one to an FMU without it fails its connection check."""
+
+
+def role_interface(role: str, optional: bool = False) -> tuple[set[str], set[str]]:
+    """(input names, output names) that every FMU of `role` must have; with `optional`,
+    the inputs it may also have (OPTIONAL_INPUTS) are included."""
     inputs, outputs = ROLES[role]
-    return ({n for v in inputs for n in v.names()}, {n for v in outputs for n in v.names()})
+    names_in = {n for v in inputs for n in v.names()}
+    if not optional:
+        names_in -= OPTIONAL_INPUTS.get(role, frozenset())
+    return names_in, {n for v in outputs for n in v.names()}

@@ -77,6 +77,15 @@ def test_every_fmu_of_a_role_has_its_interface(fmu_dir, item):
     md = read_model_description(str(fmu_dir / f"{item.name}.fmu"))
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     outputs = {v.name for v in md.modelVariables if v.causality == "output"}
-    role_inputs, role_outputs = role_interface(item.role)
+    role_inputs, role_outputs = role_interface(item.role, optional=True)
     assert inputs == role_inputs
     assert role_outputs <= outputs
+
+
+def test_a_level_flight_depth_loop_needs_no_turn_rate():
+    """A depth controller FMU without the turn-rate input still plays the depth role; the
+    turn scenarios, which connect it, need an FMU that has it (connection check)."""
+    required, _ = role_interface("depth")
+    offered, _ = role_interface("depth", optional=True)
+    assert "turn_rate" not in required
+    assert offered - required == {"turn_rate"}
