@@ -518,3 +518,14 @@ def test_the_command_line_runs_in_process(chain, fmu_dir, tmp_path, capsys):
     data = read_csv(str(out / "results.csv"))
     fmi = simulate(load_system(chain(stop=0.1), fmu_dir=fmu_dir))
     np.testing.assert_array_equal(data["integ.x"], fmi["integ.x"])
+
+
+def test_a_mapped_component_in_process_converts_as_over_fmi(chain, fmu_dir):
+    maps = {"gain": {"u": {"var": "u", "gain": 2.0, "offset": 0.5},
+                     "y": {"var": "y", "gain": -1.0, "offset": 1.0}}}
+    system = load_system(chain(stop=0.2), fmu_dir=fmu_dir, maps=maps)
+    fmi, own = simulate(system), simulate(system, in_process=True)
+    assert fmi.ok and own.ok
+    _same_records(fmi, own, system.record)
+    # role y = -(FMU y) + 1, FMU u = (role u - 0.5) / 2: at t = 0 the source gives 1
+    assert own["gain.y"][0] == pytest.approx(1.0 - 3.0 * 0.25)
