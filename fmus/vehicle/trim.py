@@ -299,7 +299,7 @@ def steady_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.nd
                           attitude=np.asarray(attitude, dtype=float),
                           cavitator_force=np.asarray(model.cavitator_force, dtype=float),
                           ventilation_mass_flow=mass_flow)
-    cav = CavityModel(dataclasses.replace(params, initial_state="steady"), kernels="numpy")
+    cav = CavityModel(dataclasses.replace(params, initial_state="steady"), kernels="auto")
     cav.initialize(inputs)
     geometry = cav.station_geometry(inputs)
     block = np.vstack([getattr(geometry, f) for f in GEOMETRY_FIELDS])
@@ -339,7 +339,7 @@ def turning_cavity_for(model: VehicleModel, params: CavityParams, attitude: np.n
     _, straight, _ = steady_cavity_for(model, params, attitude, mass_flow)
     cp = dataclasses.replace(params, initial_state="steady")
     n = int(math.ceil(CIRCLE_AGES * straight.length / speed / cp.dt))
-    cav = CavityModel(cp, kernels="numpy")
+    cav = CavityModel(cp, kernels="auto")
     cav.initialize(inputs(-n * cp.dt))
     for k in range(n, 0, -1):
         cav.advance(cp.dt, inputs(-k * cp.dt))
