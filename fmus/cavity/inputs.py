@@ -40,8 +40,8 @@ class CavityInputs:
 def _vector(name: str, unit: str, vec: object) -> list[float]:
     # Fast path for the usual float ndarray; anything odd goes through the checked path so
     # that the message names the exact component.
-    xs = vec.tolist() if isinstance(vec, np.ndarray) else None
-    if xs is not None and len(xs) == 3 and vec.ndim == 1:
+    xs = vec.tolist() if isinstance(vec, np.ndarray) and vec.ndim == 1 else None
+    if xs is not None and len(xs) == 3:
         a, b, c = xs
         if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
             return [float(a), float(b), float(c)]

@@ -64,7 +64,9 @@ def station_geometry(store: st.SliceStore, params: CavityParams, u: tuple[float,
     inputs from inputs.unpack); x_closure is the launch x of the closure point."""
     out = np.empty((len(GEOMETRY_FIELDS), params.station_array.size))
     inside = station_geometry_into(store, params, u, x_closure, out)
-    return StationGeometry(*out, inside=inside)
+    radius, radius_rate, offset_y, offset_z, axis_velocity_y, axis_velocity_z = out
+    return StationGeometry(radius, radius_rate, offset_y, offset_z, axis_velocity_y,
+                           axis_velocity_z, inside=inside)
 
 
 def station_geometry_into(store: st.SliceStore, params: CavityParams, u: tuple[float, ...],

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -67,7 +68,7 @@ class HeadingGuidanceLaw:
 
     _name = "HeadingGuidanceLaw"
 
-    def __init__(self, params: GuidanceParams | None = None, **overrides: object) -> None:
+    def __init__(self, params: GuidanceParams | None = None, **overrides: Any) -> None:
         base = params if params is not None else GuidanceParams()
         self.params = replace(base, **overrides)
         self.reset()

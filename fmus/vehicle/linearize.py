@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -95,7 +96,7 @@ class LinearModel:
     def eigenvalues(self) -> np.ndarray:
         return np.linalg.eigvals(self.a)
 
-    def modes(self, threshold: float = 1e-9) -> list[dict[str, object]]:
+    def modes(self, threshold: float = 1e-9) -> list[dict[str, Any]]:
         """Eigenvalues (one per conjugate pair) of A without the cyclic states, with
         frequency, damping and the states that dominate the eigenvector (each component
         divided by a typical scale of its state: 0.1 m, 1 m/s, 10 mrad, 0.1 rad/s)."""

@@ -178,9 +178,12 @@ class VehicleInputs:
             raise ModelInputError(f"stations has shape {stations.shape}, expected "
                                   f"({len(STATION_FIELDS)}, K)")
         rows = tuple(stations[i] for i in range(len(STATION_FIELDS)))
-        out = cls(delta_h, delta_v, sigma, *rows, thrust=thrust)
-        out._stations = stations
-        out._rows = rows
+        radius, radius_rate, offset_y, offset_z, axis_velocity_y, axis_velocity_z = rows
+        out = cls(delta_h, delta_v, sigma, radius, radius_rate, offset_y, offset_z,
+                  axis_velocity_y, axis_velocity_z, thrust=thrust)
+        # the block behind the rows, for packed_stations (not a dataclass field)
+        out.__dict__["_stations"] = stations
+        out.__dict__["_rows"] = rows
         return out
 
     def packed_stations(self) -> np.ndarray | None:
@@ -189,7 +192,7 @@ class VehicleInputs:
         block = self.__dict__.get("_stations")
         if block is None:
             return None
-        r = self._rows
+        r = self.__dict__["_rows"]
         if (self.station_radius is r[0] and self.station_radius_rate is r[1]
                 and self.station_offset_y is r[2] and self.station_offset_z is r[3]
                 and self.station_axis_velocity_y is r[4]

@@ -380,6 +380,7 @@ class _Evaluator:
         if condition.sigma_c is not None:
             self.sigma_c = float(condition.sigma_c)
         else:
+            assert condition.cavity_length is not None  # TrimCondition asks for one of the two
             self.sigma_c = steady.sigma_for_length(float(condition.cavity_length),
                                                    self.cavity_params)
         self._x_c = x_c
