@@ -151,7 +151,7 @@ def test_a_run_that_ends_as_its_scenario_expects_says_so(fmu_dir, tmp_path):
     p = run("list", cwd=tmp_path)
     line = next(x for x in p.stdout.splitlines() if x.startswith("uncontrolled "))
     assert "[expected to end in a discard:" in line
-    p = run("run", "uncontrolled", "--fmu-dir", str(fmu_dir), "--quiet",
+    p = run("run", "uncontrolled", "--fmu-dir", str(fmu_dir), "--quiet", "--step", "1e-3",
             "--out", str(tmp_path / "unc"), cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert "discard at t=" in p.stdout and "as the scenario expects:" in p.stdout

@@ -10,7 +10,9 @@ from cosim.master import simulate
 
 @pytest.fixture(scope="module")
 def hold(fmu_dir):
-    return simulate("cavity-hold-dqn", fmu_dir=fmu_dir, progress=False, stop_time=4.0)
+    # at the 1 ms step: the ventilation still decides every 10 ms (docs/master.md)
+    return simulate("cavity-hold-dqn", fmu_dir=fmu_dir, progress=False, stop_time=4.0,
+                    step=1e-3)
 
 
 def test_cavity_hold_grows_the_natural_cavity_and_holds_it(hold):
@@ -26,7 +28,7 @@ def test_cavity_hold_grows_the_natural_cavity_and_holds_it(hold):
 
 
 def test_eq59_with_the_fmus_stays_within_0_1_m(fmu_dir):
-    r = simulate("dqn-eq59", fmu_dir=fmu_dir, progress=False)
+    r = simulate("dqn-eq59", fmu_dir=fmu_dir, progress=False, step=1e-3)
     assert r.ok, r.status_line()
     t, length = r.time, r.values["cavity.cavity.length"]
     # decided in initialisation mode: a non-zero first flow, the cavity built on it inside
