@@ -93,6 +93,15 @@ def pin_uarray_error() -> None:
         vars(module)["_supercav_pinned"] = True
 
 
+_InputCheck = tuple[np.ndarray, "slice | np.ndarray", list[tuple[float, float]],
+                    list[tuple[np.ndarray, float, float, float]]]
+"""SupercavSlave._input_check_plan: (the storage it is for, the scattered inputs' index,
+their bounds, the runs of inputs with equal bounds as (view, lo, hi, bound on the sum of
+squares))."""
+_RUN = 8
+_smallest, _largest = np.minimum.reduce, np.maximum.reduce
+
+
 def _real_index(vrs: list[int]) -> slice | np.ndarray:
     """Index of value references into the Real storage: a slice when they are consecutive."""
     n = len(vrs)
@@ -227,6 +236,7 @@ class SupercavSlave(Fmi2Slave):
         self._failure: str | None = None
         self._init_complaint = ""
         self._internal_dt: float | None = None
+        self._accepted_step: float | None = None  # the last step size do_step accepted
         self.model: Any = None
         self._describing = True  # pythonfmu reads the start values through the getters
         self._expand_table()
@@ -316,7 +326,7 @@ class SupercavSlave(Fmi2Slave):
     _get_index: slice | np.ndarray | None = None
     _set_key: list[int] | None = None
     _set_index: slice | np.ndarray | None = None
-    _input_check: tuple | None = None
+    _input_check: _InputCheck | None = None
 
     def get_real(self, vrs: list[int]) -> list[float]:
         if self._init_dirty:
@@ -520,6 +530,7 @@ class SupercavSlave(Fmi2Slave):
         pin_uarray_error()  # in case create_model imported scipy
         self.initialize_outputs()
         self._internal_dt = self.internal_step()
+        self._accepted_step = None
 
     def exit_initialization_mode(self) -> None:
         if not self._permitted("fmi2ExitInitializationMode", "fmi2ExitInitializationMode"):
@@ -553,16 +564,8 @@ class SupercavSlave(Fmi2Slave):
             return False
         try:
             self._check_inputs()
-            if not (math.isfinite(step_size) and step_size > 0.0):
-                raise ModelInputError(f"communication step size must be positive and finite, "
-                                      f"got {step_size!r}")
-            internal = self._internal_dt
-            if internal is not None and step_size > MAX_INTERNAL_STEPS * internal:
-                raise ModelInputError(
-                    f"communication step size {step_size!r} s would take "
-                    f"{step_size / internal:.3g} internal steps of {internal!r} s; one "
-                    f"fmi2DoStep takes at most {MAX_INTERNAL_STEPS} (at most "
-                    f"{MAX_INTERNAL_STEPS * internal:.6g} s)")
+            if step_size != self._accepted_step:  # a master repeats the same step size
+                self._check_step_size(step_size)
             self.step(current_time, step_size)
         except ModelInputError as err:
             self.log(f"{self.modelName} at t = {current_time:.6g} s: {err}", Fmi2Status.discard)
@@ -582,28 +585,44 @@ class SupercavSlave(Fmi2Slave):
             return False
         return True
 
+    def _check_step_size(self, step_size: float) -> None:
+        """ModelInputError unless one fmi2DoStep may take `step_size`; remembered when it may
+        (nan is never equal to the one remembered, so it is checked every time)."""
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            raise ModelInputError(f"communication step size must be positive and finite, "
+                                  f"got {step_size!r}")
+        internal = self._internal_dt
+        if internal is not None and step_size > MAX_INTERNAL_STEPS * internal:
+            raise ModelInputError(
+                f"communication step size {step_size!r} s would take "
+                f"{step_size / internal:.3g} internal steps of {internal!r} s; one "
+                f"fmi2DoStep takes at most {MAX_INTERNAL_STEPS} (at most "
+                f"{MAX_INTERNAL_STEPS * internal:.6g} s)")
+        self._accepted_step = step_size
+
     def _fail(self, message: str) -> None:
         self._failure = message
         self.log(f"{self.modelName}: {message}", Fmi2Status.error)
 
     def _check_inputs(self) -> None:
         plan = self._input_check
-        if plan is None:
+        if plan is None or plan[0] is not self.real:
             plan = self._input_check = self._input_check_plan()
-        part, bounds, lo, hi, above, below = plan
-        real = self.real
-        if bounds is not None:  # a few inputs: compared as floats
-            for x, (a, b) in zip(real[part].tolist(), bounds):  # noqa: B905
-                if not a <= x <= b:
+        _, scattered, bounds, runs = plan
+        # every comparison is False for nan, and the bounds are finite, so one test per
+        # value finds nan and +-inf too; np.minimum and np.maximum propagate nan
+        for x, (a, b) in zip(self.real[scattered].tolist(), bounds):  # noqa: B905
+            if not a <= x <= b:
+                break
+        else:
+            for values, a, b, squares in runs:
+                # a sum of squares within `squares` (a little under b^2, for bounds -b, b)
+                # puts every value within the bounds: one dot product, cheaper than the
+                # two reductions, which decide when it does not
+                if not (values.dot(values) <= squares
+                        or a <= _smallest(values) and _largest(values) <= b):
                     break
             else:
-                return
-        else:
-            x = real[part]
-            np.greater_equal(x, lo, above)
-            np.less_equal(x, hi, below)
-            np.logical_and(above, below, above)
-            if np.logical_and.reduce(above):
                 return
         # something is out of range: find the first offender for the message
         x = self.real[self._input_index]
@@ -618,20 +637,36 @@ class SupercavSlave(Fmi2Slave):
                 f"[{self._input_lo[k]:g}, {self._input_hi[k]:g}]"
                 + (f" ({row.description})" if row.description else ""))
 
-    def _input_check_plan(self) -> tuple:
-        """What _check_inputs needs, made once: the index of the Real inputs (a slice when
-        consecutive) and their bounds made finite, so that lo <= x <= hi fails for nan and
-        +-inf too, exactly when the full check finds a problem; up to 16 inputs as floats,
-        more with three ufuncs into preallocated buffers."""
-        index = self._input_index
-        n = int(index.size)
+    def _input_check_plan(self) -> _InputCheck:
+        """What _check_inputs needs, made once for the storage `real`: the Real inputs'
+        bounds made finite, so that lo <= x <= hi fails for nan and +-inf too, exactly when
+        the full check finds a problem. A run of at least `_RUN` consecutive inputs with the
+        same bounds (the Vehicle's station block) is a view of the storage checked by its
+        sum of squares or else its smallest and largest value; the other inputs are
+        compared one by one as floats."""
+        index = self._input_index.tolist()
         big = float(np.finfo(float).max)
-        lo = np.maximum(self._input_lo, -big)
-        hi = np.minimum(self._input_hi, big)
-        part = _real_index(index.tolist()) if n else slice(0, 0)
-        if n <= 16:
-            return part, list(zip(lo.tolist(), hi.tolist(), strict=True)), None, None, None, None
-        return part, None, lo, hi, np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        lo = np.maximum(self._input_lo, -big).tolist()
+        hi = np.minimum(self._input_hi, big).tolist()
+        scattered: list[int] = []
+        bounds: list[tuple[float, float]] = []
+        runs: list[tuple[np.ndarray, float, float, float]] = []
+        first = 0
+        for k in range(1, len(index) + 1):
+            if (k < len(index) and index[k] == index[k - 1] + 1 and lo[k] == lo[first]
+                    and hi[k] == hi[first]):
+                continue
+            if k - first >= _RUN:  # inputs first .. k-1: one run
+                a, b = lo[first], hi[first]
+                # |x| <= b for all x when the sum of their squares is at most b^2; the
+                # margin covers the rounding of the sum, -1 (never) unless a = -b
+                squares = b * b * (1.0 - 1e-9) if a == -b and b * b < big else -1.0
+                runs.append((self.real[index[first]:index[k - 1] + 1], a, b, squares))
+            else:
+                scattered += index[first:k]
+                bounds += zip(lo[first:k], hi[first:k], strict=True)
+            first = k
+        return self.real, _real_index(scattered), bounds, runs
 
     def _check_parameters(self) -> None:
         for name, vr in self.vr.items():
