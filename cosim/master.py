@@ -138,6 +138,7 @@ class _Calls(NamedTuple):
     functions: dict[str, Any]
     refs: Any  # list of value references -> what the functions take
     values: Any  # numpy array (float64, int32) -> what the functions read or write
+    count: Any  # number of values -> what the functions take
 
 
 def _c_refs(vrs: list[int]) -> Any:
@@ -152,12 +153,26 @@ def _c_values(array: np.ndarray) -> Any:
 def _calls_of(slave: Slave) -> _Calls:
     fmu = slave.fmu
     if getattr(fmu, "in_process", False):  # cosim.inprocess: the slave class's own methods
-        return _Calls(fmu.component, fmu.loop_calls(), list, lambda array: array)
+        return _Calls(fmu.component, fmu.loop_calls(), list, lambda array: array, int)
     functions = fmu._functions  # FMPy's ctypes functions, argtypes set; status checked here
     if slave.fmi3:
         set_real, do_step, get_real = _fmi3_functions(functions)
         functions = {"fmi2SetReal": set_real, "fmi2DoStep": do_step, "fmi2GetReal": get_real}
-    return _Calls(fmu.component, functions, _c_refs, _c_values)
+        return _Calls(fmu.component, functions, _c_refs, _c_values, int)
+    # FMI 2.0: the get and set functions again without argtypes, called on ctypes objects
+    # made once (the handle as c_void_p, the arrays, the count as c_size_t), so that ctypes
+    # converts nothing per call; fmi2DoStep keeps its argtypes (its times may be numpy
+    # floats, which only a c_double argtype takes)
+    functions = {**functions, **{name: fmu.dll[functions[name].__name__]
+                                 for name in _VALUE_FUNCTIONS if name in functions}}
+    return _Calls(ctypes.c_void_p(fmu.component), functions, _c_refs, _c_values,
+                  ctypes.c_size_t)
+
+
+_VALUE_FUNCTIONS = ("fmi2SetReal", "fmi2GetReal", "fmi2SetInteger", "fmi2SetBoolean",
+                    "fmi2GetInteger", "fmi2GetBoolean")
+"""The FMI 2.0 functions of values the loop calls (each returns fmi2Status, ctypes'
+default int)."""
 
 
 # The actions of a macro step: each is called as action(k, t, dt) and raises _StepFailure
@@ -172,12 +187,12 @@ def _set_action(calls: _Calls, index: int, vrs: list[int], slots: np.ndarray,
     if not n:
         return then
     handle, set_real, take = calls.handle, calls.functions["fmi2SetReal"], buf.take
-    vr, values = calls.refs(vrs), np.zeros(n)
+    vr, values, count = calls.refs(vrs), np.zeros(n), calls.count(n)
     c_values = calls.values(values)
     if conversion is None and then is None:
         def set_inputs(k: int, t: float, dt: float) -> None:
             take(slots, None, values, "clip")
-            status = set_real(handle, vr, n, c_values)
+            status = set_real(handle, vr, count, c_values)
             if status > 1:
                 raise _StepFailure(index, "fmi2SetReal", status, k)
         return set_inputs
@@ -190,7 +205,7 @@ def _set_action(calls: _Calls, index: int, vrs: list[int], slots: np.ndarray,
             multiply(values, scale, values)
             if shift is not None:
                 add(values, shift, values)
-        status = set_real(handle, vr, n, c_values)
+        status = set_real(handle, vr, count, c_values)
         if status > 1:
             raise _StepFailure(index, "fmi2SetReal", status, k)
         if then is not None:
@@ -217,10 +232,10 @@ def _get_action(calls: _Calls, index: int, vrs: list[int], out: np.ndarray,
     if not n:
         return then
     handle, get_real = calls.handle, calls.functions["fmi2GetReal"]
-    vr, c_out = calls.refs(vrs), calls.values(out)
+    vr, c_out, count = calls.refs(vrs), calls.values(out), calls.count(n)
     if conversion is None and then is None:
         def get_outputs(k: int, t: float, dt: float) -> None:
-            status = get_real(handle, vr, n, c_out)
+            status = get_real(handle, vr, count, c_out)
             if status > 1:
                 raise _StepFailure(index, "fmi2GetReal", status, k)
         return get_outputs
@@ -228,7 +243,7 @@ def _get_action(calls: _Calls, index: int, vrs: list[int], out: np.ndarray,
     multiply, add = np.multiply, np.add
 
     def get_converted(k: int, t: float, dt: float) -> None:
-        status = get_real(handle, vr, n, c_out)
+        status = get_real(handle, vr, count, c_out)
         if status > 1:
             raise _StepFailure(index, "fmi2GetReal", status, k)
         if gains is not None:
@@ -252,7 +267,7 @@ def _typed_set_action(calls: _Calls, index: int, typed_in: dict[str, list[tuple[
         n = len(pairs)
         arr = np.zeros(n, dtype=np.int32)
         groups.append((calls.functions[f"fmi2Set{kind}"], f"fmi2Set{kind}", kind == "Boolean",
-                       calls.refs([vr for vr, _ in pairs]), n,
+                       calls.refs([vr for vr, _ in pairs]), calls.count(n),
                        np.array([s for _, s in pairs], dtype=np.intp), np.zeros(n), arr,
                        calls.values(arr)))
     if not groups:
@@ -285,7 +300,8 @@ def _typed_get_action(calls: _Calls, index: int, names: list[str], variables: di
         arr = np.zeros(n, dtype=np.int32)
         slots = np.array([layout.slot[f"{comp}.{x}"] for x in chosen], dtype=np.intp)
         groups.append((calls.functions[f"fmi2Get{kind}"], f"fmi2Get{kind}",
-                       calls.refs([variables[x].valueReference for x in chosen]), n, arr,
+                       calls.refs([variables[x].valueReference for x in chosen]),
+                       calls.count(n), arr,
                        calls.values(arr), slots))
     if not groups:
         return None
