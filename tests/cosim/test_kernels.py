@@ -55,10 +55,12 @@ def test_the_fmus_say_when_they_run_the_numpy_code(
     assert len(notices) == 2 and all("SUPERCAV_KERNELS=numpy" in n for n in notices)
 
 
+# at 1e-3 s the physics FMUs sub-step each communication step (ten internal steps); at
+# 1e-4 s, the scenarios' default, they take one
 @pytest.mark.parametrize(("scenario", "stop", "step"), [
-    ("depth-dqn-adrc", 0.4, None),
+    ("depth-dqn-adrc", 0.4, 1e-3),
     ("depth-dqn-adrc", 0.05, 1e-4),
-    ("pitch-adrc-sine", 0.3, None),
+    ("pitch-adrc-sine", 0.3, 1e-3),
 ])
 def test_fmu_runs_agree_with_and_without_the_kernels(
         fmu_dir: Path, monkeypatch: pytest.MonkeyPatch, scenario: str, stop: float,
