@@ -86,6 +86,8 @@ class TurnTrimDepthLoop(DepthLoop):
     def trim_for(self, turn_rate: float) -> float:
         """The trim pitch, rad, of a steady turn at `turn_rate` (rad/s, either side)."""
         a = self._level.speed * abs(turn_rate)
+        if a == 0.0:  # level flight: the first point, which is what np.interp gives there
+            return float(self._pitch[0])
         return float(np.interp(a, self._accelerations, self._pitch))
 
     def step(self, dt: float, *, depth_ref: float, depth: float, depth_rate: float,
