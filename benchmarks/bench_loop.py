@@ -6,13 +6,12 @@
 Rows (a), (b), (d) and (e) of `supercav bench` (docs/performance.md):
 
 (a) the scenario (`depth-dqn-adrc`; `depth-adrc-constant-cavity` while VentilationDQN.fmu is
-    not built) run by the master over FMI: 10 s simulated at a 1e-4 s communication step,
-    wall time and real-time factor; and at the scenario's own step (1e-3 s), with the
-    largest differences of its results from the 1e-4 s run. At the finer step the
-    scenario's step multiples are scaled by the ratio of the steps, so that the components
-    that have one keep their period in seconds (the ventilation still decides every 10 ms);
-    the others (depth and pitch) exchange at every macro step, as the Cavity and the
-    Vehicle do;
+    not built) run by the master over FMI: 10 s simulated at a 1e-4 s communication step
+    (the scenarios' default: the Cavity and the Vehicle exchange every 1e-4 s, the
+    controllers sample every 1 ms, the ventilation every 10 ms), wall time and real-time
+    factor; and, where a scenario's own step is coarser, at that step too, with the
+    largest differences of its results from the 1e-4 s run (the loader keeps each
+    component's sampling period in seconds at either step);
 (b) the same system with every component in-process (`simulate(system, in_process=True)`:
     the master's own loop, each FMU's pythonfmu slave class instantiated in this process
     and called directly, with its own guards; no FMI, no ctypes), at both steps: (a)/(b)
@@ -74,21 +73,14 @@ def scenario_for(fmu_dir: Path) -> tuple[str, str]:
             "loop with the PI ventilation) stands in for depth-dqn-adrc")
 
 
-def _raw(scenario: str, step: float | None) -> tuple[dict[str, Any], float, dict[str, int]]:
-    """The scenario's file as a dict, with the step multiples scaled to a finer step."""
+def _raw(scenario: str, step: float | None) -> tuple[dict[str, Any], float]:
+    """The scenario's file as a dict, and the step to run it at (its own by default); the
+    loader keeps each component's sampling period at another step (rescaled_multiple)."""
     from cosim.system import read_toml, resolve_source
 
     raw = read_toml(resolve_source(scenario))
-    exp = raw.setdefault("experiment", {})
-    default = float(exp["step"])
-    multiples = dict(exp.get("step_multiples", {}))
-    if step is not None and step != default:
-        ratio = default / step
-        if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(f"step {step} does not divide the scenario's {default}")
-        multiples = {k: int(v) * round(ratio) for k, v in multiples.items()}
-        exp["step_multiples"] = multiples
-    return raw, (default if step is None else step), multiples
+    default = float(raw.setdefault("experiment", {})["step"])
+    return raw, (default if step is None else step)
 
 
 def _peak_rss_mb() -> float:
@@ -103,8 +95,10 @@ def child_run(scenario: str, fmu_dir: Path, step: float | None, stop: float, out
     from cosim.master import simulate
     from cosim.system import load_system
 
-    raw, h, multiples = _raw(scenario, step)
+    raw, h = _raw(scenario, step)
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
+    multiples = {name: c.step_multiple for name, c in system.components.items()
+                 if c.step_multiple != 1}
     cpu = time.process_time()
     result = simulate(system, progress=False, in_process=in_process)
     cpu = time.process_time() - cpu
@@ -123,7 +117,7 @@ def child_timed(scenario: str, fmu_dir: Path, step: float, stop: float,
     from cosim.master import simulate
     from cosim.system import load_system
 
-    raw, h, _ = _raw(scenario, step)
+    raw, h = _raw(scenario, step)
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=h)
     timings: dict[str, dict[str, float]] = {}
     result = simulate(system, progress=False, in_process=in_process, timings=timings)
@@ -169,7 +163,7 @@ def measure(fmu_dir: Path, quick: bool, scenario: str | None = None,
     stop_fine = QUICK_STOP[FINE_STEP] if quick else STOP_TIME
     stop_default = QUICK_STOP[None] if quick else STOP_TIME
     timed_stop = QUICK_STOP[FINE_STEP] if quick else TIMED_STOP
-    _, default_step, _ = _raw(scenario, None)
+    _, default_step = _raw(scenario, None)
     runs_default = default_step > FINE_STEP
     common = ["--scenario", scenario, "--fmu-dir", str(fmu_dir)]
     runs: dict[str, list[dict[str, Any]]] = {k: [] for k in ("a_fine", "b_fine", "a_def",

@@ -71,16 +71,12 @@ def test_missing_benchmarks_folder_is_a_clear_error(
 ])
 def test_the_in_process_baseline_is_the_fmu_run_bit_for_bit(fmu_dir: Path, scenario: str,
                                                            step: float, stop: float) -> None:
-    # baseline (b): the depth scenarios as bench_loop runs them (step multiples scaled to
-    # the finer step), every component in-process, against the FMI run
+    # baseline (b): the depth scenarios as bench_loop runs them (at `step`, the loader
+    # keeping each component's sampling period), every component in-process, against the
+    # FMI run
     from cosim.system import load_system
 
     raw = read_toml(resolve_source(scenario))
-    default = raw["experiment"]["step"]
-    # the sampling periods in seconds kept (a multiple of at least 1)
-    raw["experiment"]["step_multiples"] = {
-        k: max(1, round(v * default / step))
-        for k, v in raw["experiment"].get("step_multiples", {}).items()}
     system = load_system(raw, fmu_dir=fmu_dir, stop_time=stop, step=step)
     fmi = simulate(system, progress=False)
     assert fmi.ok, fmi.status_line()
