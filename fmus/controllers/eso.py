@@ -102,6 +102,18 @@ class EsoParams:
             raise ModelInputError(f"EsoParams: input gain b0 = {self.b0!r} must be finite, != 0")
         object.__setattr__(self, "wo", float(wo))
 
+    @property
+    def bandwidth(self) -> float:
+        """wo as resolved by __post_init__ (never None once the params exist)."""
+        return resolved_bandwidth(self.wo)
+
+
+def resolved_bandwidth(wo: float | None) -> float:
+    """A params' wo after its __post_init__ resolved it (from betas or the default)."""
+    if wo is None:
+        raise ModelInputError("the observer bandwidth wo was not resolved")
+    return wo
+
 
 class ExtendedStateObserver(Controller):
     """`step(dt, y, u)`: u is the input held over the elapsed dt, y the newest output."""
@@ -119,7 +131,7 @@ class ExtendedStateObserver(Controller):
         self._cache = StepCache(self._coefficients)
 
     def _coefficients(self, dt: float) -> tuple[float, ...]:
-        ad, bd, gain = eso_matrices(self.params.wo, self.params.b0, dt)
+        ad, bd, gain = eso_matrices(self.params.bandwidth, self.params.b0, dt)
         # Only the non-trivial entries; step() applies the known structure of Ad and Bd.
         return (float(ad[0, 1]), float(ad[0, 2]), float(ad[1, 2]), float(bd[0]), float(bd[1]),
                 float(gain[0]), float(gain[1]), float(gain[2]))
@@ -143,11 +155,11 @@ class ExtendedStateObserver(Controller):
 
     def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The discrete (Ad, Bd, L) used for step size dt (for inspection and tests)."""
-        return eso_matrices(self.params.wo, self.params.b0, check_step(self._name, dt))
+        return eso_matrices(self.params.bandwidth, self.params.b0, check_step(self._name, dt))
 
     @property
     def wo(self) -> float:
-        return float(self.params.wo)
+        return self.params.bandwidth
 
     z1 = state_view("z1", "the estimated output")
     z2 = state_view("z2", "its estimated rate")

@@ -5,9 +5,11 @@ from __future__ import annotations
 from ..common.variables import Var
 from .adrc import AdrcParams, AdrcPitch
 from .controller_slave import ControllerSlave
+from .eso import resolved_bandwidth
 from .roles import PITCH_INPUTS, PITCH_OUTPUTS
 
 _D = AdrcParams()
+_WO = resolved_bandwidth(_D.wo)
 PITCH_STEP_KEYWORDS = {"theta_ref": "theta_ref", "theta": "theta", "omega_z": "omega_z"}
 ADRC_PARAMETERS = ("a_td", "wo", "b0", "kp", "kw", "max_deflection", "max_rate")
 ADRC_SIGNALS = {"delta_unlimited": "delta_unlimited", "td.v1": "v1", "td.v2": "v2",
@@ -26,7 +28,7 @@ def adrc_variables(angle: str, rate: str, acceleration: str) -> tuple[Var, ...]:
         Var("eso.z3", "output", "rad/s2", "observer: total disturbance estimate"),
         Var("a_td", "parameter", "1/s", "tracking differentiator fast factor", _D.a_td,
             min=1e-6),
-        Var("wo", "parameter", "rad/s", "observer bandwidth (betas 3wo, 3wo^2, wo^3)", _D.wo,
+        Var("wo", "parameter", "rad/s", "observer bandwidth (betas 3wo, 3wo^2, wo^3)", _WO,
             min=1e-6),
         Var("b0", "parameter", "1/s2", f"control gain estimate: {acceleration} per rudder "
             "radian", _D.b0, min=1e-9),
