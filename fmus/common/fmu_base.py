@@ -35,9 +35,11 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 import sys
 import traceback
 import uuid
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -100,6 +102,10 @@ their bounds, the runs of inputs with equal bounds as (view, lo, hi, bound on th
 squares))."""
 _RUN = 8
 _smallest, _largest = np.minimum.reduce, np.maximum.reduce
+# a value beyond 1e154 overflows the sum of squares of _check_inputs: the exact test then
+# refuses it with its message, and numpy's overflow warning would only add noise
+warnings.filterwarnings("ignore", "overflow encountered in dot", RuntimeWarning,
+                        module=re.escape(__name__))
 
 
 def _real_index(vrs: list[int]) -> slice | np.ndarray:
