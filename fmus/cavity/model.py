@@ -28,7 +28,7 @@ from ..common.errors import ModelInputError, ModelValidityError
 from ..common.state_copy import CopiedByState
 from . import compiled, slices, steady
 from . import store as st
-from .compiled import Flags, Status
+from .compiled import Flags, Kernel, Status
 from .gas import GasLaw, exchange
 from .inputs import INPUT_NAMES, CavityInputs, check_packed, unpack, unpack_pose
 from .leakage import NATURAL
@@ -185,7 +185,7 @@ class CavityModel(CopiedByState):
             status = run(n_steps, flags)  # the usual case, with no more Python than this
             if status:
                 self._raise_for(status, n_steps, flags)
-            return self._kernel.call.position_replaced != 0
+            return self._compiled().call.position_replaced != 0
         if n_steps == 0:
             return self._steps(0, flags)
         return self._advance(n_steps, flags)
@@ -210,7 +210,7 @@ class CavityModel(CopiedByState):
         self._steps_for_duration = (duration, n)
         return n
 
-    def _advance(self, n: int, flags: Flags) -> bool:
+    def _advance(self, n: int, flags: int) -> bool:
         if not self.index.item(_INITIALIZED):
             raise ModelInputError("advance() called before initialize() or after a "
                                   "ModelValidityError (call initialize or set_state first)")
@@ -221,17 +221,23 @@ class CavityModel(CopiedByState):
             self.index[_INITIALIZED] = 0
             raise
 
-    def _steps(self, n: int, flags: Flags) -> bool:
+    def _steps(self, n: int, flags: int) -> bool:
         """n internal steps (and what `flags` asks for) on the packed inputs, compiled or
         numpy; returns whether the input position was replaced by the flown one."""
         if self._run_kernel is not None:
             status = self._run_kernel(n, flags)
             if status:
                 self._raise_for(status, n, flags)
-            return bool(self._kernel.call.position_replaced)
+            return bool(self._compiled().call.position_replaced)
         return self._steps_numpy(n, flags)
 
-    def _raise_for(self, status: int, n: int, flags: Flags) -> None:
+    def _compiled(self) -> Kernel:
+        """The compiled kernel, where the caller has just run it."""
+        if self._kernel is None:
+            raise RuntimeError("the cavity model has no compiled kernel")
+        return self._kernel
+
+    def _raise_for(self, status: int, n: int, flags: int) -> None:
         """The error for the compiled kernel's `status`, as the numpy code raises it."""
         if status not in (Status.BAD_INPUT, Status.BAD_LAYOUT, Status.BAD_ORDER):
             self.index[_INITIALIZED] = 0  # stopped half way: the state is inconsistent
@@ -243,7 +249,7 @@ class CavityModel(CopiedByState):
             self._check_ambient(tuple(u.tolist()), 0 if flags & _FROZEN else n)
             raise ModelInputError(f"the cavity model refused its inputs {u.tolist()}")
         t = self.index.item(_STEP) * self.params.dt
-        bad = self._kernel.call.bad_value
+        bad = self._compiled().call.bad_value
         if status == Status.OVERFLOW:
             raise st.overflow(self.params.max_slices)
         if status == Status.BAD_VOLUME:
@@ -255,7 +261,7 @@ class CavityModel(CopiedByState):
         raise RuntimeError(f"slice store indices out of range ({self.index.tolist()}, "
                            f"capacity {self.store.cap})")
 
-    def _steps_numpy(self, n: int, flags: Flags) -> bool:
+    def _steps_numpy(self, n: int, flags: int) -> bool:
         u = tuple(self.packed_inputs.tolist())
         frozen = bool(flags & _FROZEN)
         replaced = False
@@ -504,7 +510,10 @@ class CavityModel(CopiedByState):
         u = unpack(inputs)
         self.packed_inputs[:9] = u[:9]
         self._steps(0, Flags.OUTPUTS | Flags.GEOMETRY_AT_INPUT)
-        return StationGeometry(*self.geometry.copy(), inside=self.inside.copy())
+        radius, radius_rate, offset_y, offset_z, axis_velocity_y, axis_velocity_z = \
+            self.geometry.copy()
+        return StationGeometry(radius, radius_rate, offset_y, offset_z, axis_velocity_y,
+                               axis_velocity_z, inside=self.inside.copy())
 
     def station_geometry_into(self, velocity: np.ndarray, attitude: np.ndarray,
                               out: np.ndarray) -> np.ndarray:

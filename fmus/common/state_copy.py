@@ -16,7 +16,10 @@ class CopiedByState:
     and `set_state()`, and a constructor `cls(params, kernels=...)`."""
 
     params: Any
-    kernels: str
+
+    @property
+    def kernels(self) -> str:  # pragma: no cover - every model defines it
+        raise NotImplementedError
 
     def get_state(self) -> dict[str, Any]:  # pragma: no cover - every model defines it
         raise NotImplementedError

@@ -294,6 +294,7 @@ class VehicleModel(CopiedByState):
         """The compiled step on the inputs at these addresses: True when it is done,
         False when the inputs are refused (the reference is to name the problem)."""
         k = self._kernel
+        assert k is not None  # only called where the kernel is bound
         status = k.step(k.model_ptr, controls, stations, *k.own, n, *k.tail)
         if status == _OK:
             self._step += n
@@ -626,6 +627,7 @@ class VehicleModel(CopiedByState):
         inputs (that the reference took), and the reference's outputs are to be used."""
         self._require_initialized()
         k = self._kernel
+        assert k is not None  # only called where the kernel is bound
         if k.step(k.model_ptr, k.own[0], k.own[1], *k.own, 0, *k.tail) != _OK:
             return False
         self._fresh = True

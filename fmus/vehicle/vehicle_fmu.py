@@ -131,10 +131,11 @@ class Vehicle(SupercavSlave):
     )
 
     def _params(self) -> VehicleParams:
+        vectors: dict[str, Any] = {name: tuple(self.view(name + ".{}").tolist())
+                                   for name, *_ in _VECTOR_PARAMETERS}
         return VehicleParams(
             **{name: self.value(name) for name, _, _ in _REAL_PARAMETERS},
-            **{name: tuple(self.view(name + ".{}").tolist())
-               for name, *_ in _VECTOR_PARAMETERS},
+            **vectors,
             station_s=tuple(self.view("station[{}].s").tolist()),
             planing_law=self.value("planing_law"), planing_frame=self.value("planing_frame"),
             planing_integration=self.value("planing_integration"),
@@ -182,7 +183,8 @@ class Vehicle(SupercavSlave):
         model.bind_inputs(self._controls, stations)
         if self._copy_controls is not None:
             self._controls[:] = self.real[self._copy_controls]
-        model.initialize(VehicleInputs.from_stations(*self._controls.tolist()[:3], stations,
+        delta_h, delta_v, sigma = self._controls.tolist()[:3]
+        model.initialize(VehicleInputs.from_stations(delta_h, delta_v, sigma, stations,
                                                      thrust=float(self._controls[3])))
         return model
 
