@@ -87,6 +87,9 @@ typedef struct {
     size_t n_categories;
     char **categories;
     int instantiating;
+    int stepping;          /* inside fmi2DoStep */
+    int step_interrupted;  /* pythonfmu reported a KeyboardInterrupt from do_step */
+    char name[256];        /* the instance name, for our own messages */
     char last_error[MESSAGE_SIZE];
 } Instance;
 
@@ -238,6 +241,15 @@ static void forward_log(fmi2ComponentEnvironment environment, fmi2String instanc
                         fmi2Status status, fmi2String category, fmi2String message, ...) {
     Instance *inst = (Instance *)environment;
     if (!inst) return;
+    /* pythonfmu's report of an exception from do_step that its message cannot name: the
+       KeyboardInterrupt that Python's signal handling raises carries no value ("unknown
+       error"), any exception of the model's code is caught by the FMU base or named */
+    if (inst->stepping && status >= fmi2Error && message
+        && strstr(message, "[doStep] PyObject_CallMethod")
+        && (strstr(message, "KeyboardInterrupt") || strstr(message, "unknown error"))) {
+        inst->step_interrupted = 1; /* fmi2DoStep says what happened instead */
+        return;
+    }
     if (status >= fmi2Error && message) {
         snprintf(inst->last_error, sizeof inst->last_error, "%s", message);
     }
@@ -289,6 +301,7 @@ fmi2Component fmi2Instantiate(fmi2String instance_name, fmi2Type fmu_type, fmi2S
     }
     inst->callbacks.logger = forward_log;
     inst->callbacks.componentEnvironment = inst;
+    snprintf(inst->name, sizeof inst->name, "%s", instance_name ? instance_name : "");
     inst->host_logging = logging_on == fmi2True;
     inst->instantiating = 1;
     inst->component = real.fmi2Instantiate(instance_name, fmu_type, guid, resource_location,
@@ -402,9 +415,33 @@ FORWARD(fmi2GetRealOutputDerivatives,
         (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
          fmi2Real value[]),
         (inst->component, vr, n, order, value))
-FORWARD(fmi2DoStep,
-        (fmi2Component c, fmi2Real current_time, fmi2Real step, fmi2Boolean no_prior_state),
-        (inst->component, current_time, step, no_prior_state))
+/* Ctrl-C in a Python host: Python raises KeyboardInterrupt at the next check of its
+   pending signals. Inside the model's do_step that is caught by the FMU base, but the
+   check made on entering do_step comes before any handler of the model's, and pythonfmu
+   turns the exception into fmi2Fatal. The model did nothing then: the step is discarded
+   instead, and the interrupt is raised again for the host (PyErr_SetInterrupt needs no
+   lock and does nothing where Python does not handle SIGINT). */
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real step,
+                      fmi2Boolean no_prior_state) {
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi2Error;
+    inst->stepping = 1;
+    inst->step_interrupted = 0;
+    fmi2Status status = real.fmi2DoStep(inst->component, current_time, step, no_prior_state);
+    inst->stepping = 0;
+    if (inst->step_interrupted && status == fmi2Fatal) {
+        if (inst->host_logger) /* before the interrupt, which a Python logger would get */
+            inst->host_logger(inst->host_environment, inst->name, fmi2Discard,
+                              "logStatusDiscard",
+                              "the step was interrupted (Ctrl-C in the host) before the model "
+                              "began it: nothing was computed; the interrupt is passed on to "
+                              "the host");
+        void (*set_interrupt)(void) = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_SetInterrupt");
+        if (set_interrupt) set_interrupt();
+        return fmi2Discard;
+    }
+    return status;
+}
 FORWARD(fmi2CancelStep, (fmi2Component c), (inst->component))
 FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind kind, fmi2Status *value),
         (inst->component, kind, value))
