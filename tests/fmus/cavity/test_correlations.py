@@ -22,24 +22,25 @@ SIGMA_V = (0.04022, 0.06024, 0.08027, 0.12031)
 SAVCHENKO_DC = (0.1612, 0.1330, 0.1163, 0.0967)
 
 
-@pytest.mark.parametrize("depth,expected", zip(DEPTHS, SIGMA_V, strict=True))
+@pytest.mark.parametrize("depth,expected", list(zip(DEPTHS, SIGMA_V, strict=True)))
 def test_check1_vapour_cavitation_number(depth: float, expected: float) -> None:
     assert sigma_v(depth) == pytest.approx(expected, abs=1e-5)
 
 
-@pytest.mark.parametrize("depth,expected", zip(DEPTHS, (1.566, 1.010, 0.732, 0.454), strict=True))
+@pytest.mark.parametrize("depth,expected",
+                         list(zip(DEPTHS, (1.566, 1.010, 0.732, 0.454), strict=True)))
 def test_check2_savchenko_length(depth: float, expected: float) -> None:
     assert c.savchenko_length(sigma_v(depth)) == pytest.approx(expected, abs=1e-3)
 
 
-@pytest.mark.parametrize("depth,expected", zip(DEPTHS, SAVCHENKO_DC, strict=True))
+@pytest.mark.parametrize("depth,expected", list(zip(DEPTHS, SAVCHENKO_DC, strict=True)))
 def test_table_savchenko_diameter(depth: float, expected: float) -> None:
     assert c.savchenko_diameter(sigma_v(depth)) == pytest.approx(expected, abs=1e-4)
 
 
 @pytest.mark.parametrize(
     "depth,length,diameter",
-    zip(DEPTHS, (1.607, 1.083, 0.821, 0.558), (0.165, 0.138, 0.121, 0.103), strict=True),
+    list(zip(DEPTHS, (1.607, 1.083, 0.821, 0.558), (0.165, 0.138, 0.121, 0.103), strict=True)),
 )
 def test_table_icsep_steady_limit(depth: float, length: float, diameter: float) -> None:
     s = sigma_v(depth)
