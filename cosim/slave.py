@@ -227,15 +227,21 @@ def open_slave(path: str | Path, instance_name: str | None = None,
     try:
         fmu.instantiate(callbacks=callbacks, loggingOn=logging_on)
     except Exception as err:
-        if owns:
-            shutil.rmtree(unzip, ignore_errors=True)
-        # FMPy says only "Failed to instantiate model": the FMU's log says why
-        said = [" ".join(text.split()) for _, text in slave.messages if text.strip()]
-        if said:
-            raise FMULoadError(f"{err}: {said[-1]}") from None
+        _instantiation_failed(slave, err, unzip, owns)
         raise
     slave.fmu = fmu
     return slave
+
+
+def _instantiation_failed(slave: Slave, err: Exception, unzip: Path | str, owns: bool) -> None:
+    """Clean up after a failed fmi2/fmi3Instantiate and raise with the FMU's own reason:
+    FMPy says only "Failed to instantiate model", the FMU's log says why (returns when the
+    log is empty, for the caller to re-raise `err`)."""
+    if owns:
+        shutil.rmtree(unzip, ignore_errors=True)
+    said = [" ".join(text.split()) for _, text in slave.messages if text.strip()]
+    if said:
+        raise FMULoadError(f"{err}: {said[-1]}") from None
 
 
 def _instantiate3(slave: Slave, instance_name: str | None, logging_on: bool,
@@ -255,11 +261,7 @@ def _instantiate3(slave: Slave, instance_name: str | None, logging_on: bool,
     try:
         fmu.instantiate(loggingOn=logging_on, logMessage=logger)
     except Exception as err:
-        if owns:
-            shutil.rmtree(slave.unzip_dir, ignore_errors=True)
-        said = [" ".join(text.split()) for _, text in slave.messages if text.strip()]
-        if said:
-            raise FMULoadError(f"{err}: {said[-1]}") from None
+        _instantiation_failed(slave, err, slave.unzip_dir, owns)
         raise
     slave.fmu = fmu
     return slave
